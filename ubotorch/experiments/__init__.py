@@ -1,0 +1,3 @@
+"""Experiment runners behind the ``ubotorch`` command line (grasp job, reproductions, reports)."""
+
+__all__: list = []

@@ -1,0 +1,142 @@
+"""Hand placement from normalised grasp parameters, relative to a facet of an object's OBB.
+
+As in the paper (and Simox's grasp planner), the palm is parallel to one facet of the object's
+oriented bounding box at a fixed stand-off, the thumb points along one of the four in-plane
+directions of that facet (towards a neighbouring facet), and the optimiser moves the hand by
+normalised offsets: ``(dx, dy)`` across the facet, optionally ``dz`` along its normal and the
+angles ``(rx, ry, rz)`` about the palm frame's axes, each in ``[0, 1]`` with 0.5 the neutral pose.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Optional
+
+import torch
+from torch import nn
+
+__all__ = ["GraspPose", "PARAM_NAMES", "facet_geometry"]
+
+#: Parameter order; ``dims`` takes the first ``dims`` of them.
+PARAM_NAMES = ("dx", "dy", "dz", "rx", "ry", "rz")
+
+
+def facet_geometry(obb: Any, facet: int) -> dict:
+    """Read facet ``facet`` of an OBB-like object into plain floats/lists.
+
+    Accepts anything with ``facet(i)`` returning an object or mapping with ``center``, ``normal``,
+    ``u_axis``, ``v_axis``, ``half_u`` and ``half_v`` (as ``simulators.objects.OrientedBoundingBox``).
+
+    Raises:
+        ValueError: if ``facet`` is not in 0..5.
+    """
+    if isinstance(facet, bool) or not isinstance(facet, int) or not 0 <= facet <= 5:
+        raise ValueError(f"facet must be an integer in 0..5, got {facet!r}")
+    data = obb.facet(facet)
+    get = data.__getitem__ if isinstance(data, dict) else lambda key: getattr(data, key)
+    keys = ("center", "normal", "u_axis", "v_axis", "half_u", "half_v")
+    return {key: torch.as_tensor(get(key), dtype=torch.float64).clone() for key in keys}
+
+
+def _rotations(angles: torch.Tensor) -> torch.Tensor:
+    """``Rx(a) · Ry(b) · Rz(c)`` for ``B x 3`` angles ``(a, b, c)``; returns ``B x 3 x 3``."""
+    c, s = torch.cos(angles), torch.sin(angles)
+    one, zero = torch.ones_like(c[:, 0]), torch.zeros_like(c[:, 0])
+    rx = torch.stack([one, zero, zero, zero, c[:, 0], -s[:, 0], zero, s[:, 0], c[:, 0]], -1)
+    ry = torch.stack([c[:, 1], zero, s[:, 1], zero, one, zero, -s[:, 1], zero, c[:, 1]], -1)
+    rz = torch.stack([c[:, 2], -s[:, 2], zero, s[:, 2], c[:, 2], zero, zero, zero, one], -1)
+    shape = (-1, 3, 3)
+    return rx.reshape(shape) @ ry.reshape(shape) @ rz.reshape(shape)
+
+
+class GraspPose(nn.Module):
+    """Normalised parameters ``B x dims`` -> hand base poses ``B x 4 x 4`` in the object frame.
+
+    With ``(dx, dy, dz, rx, ry, rz)`` (missing trailing ones at their neutral 0.5):
+
+    ``p = c + (2dx−1)·h_u·u + (2dy−1)·h_v·v + (standoff + (2dz−1)·dz_range)·n``,
+    ``R = R₀ · Rx(θx) Ry(θy) Rz(θz)`` with ``θ = (2r−1)·angle_range`` and
+    ``R₀ = [(−t)×n, −t, n]`` (hand x, y, z axes: the palm, facing hand −z, looks into the facet and
+    the thumb, on hand −y, points along ``t``), and ``T_base = [R, p; 0, 1] · T_base_palm⁻¹``.
+
+    Args:
+        center, normal, u_axis, v_axis: facet centre and outward normal, in-plane axes (3,).
+        half_u, half_v: the facet's half extents along ``u_axis`` and ``v_axis`` (m).
+        palm_offset: ``4 x 4`` palm frame in the hand base frame (``HandKinematics.palm_frame``).
+        thumb: 0..3, the thumb direction ``t`` among ``(u, v, −u, −v)``.
+        dims: number of parameters, 2..6.
+        standoff: distance (m) from the facet plane to the palm's skin at ``dz = 0.5``.
+        dz_range: half range (m) of the stand-off change ``dz`` gives.
+        angle_range: half range (rad) of the angles, π/4 as in the authors' code.
+    """
+
+    def __init__(self, center, normal, u_axis, v_axis, half_u: float, half_v: float,
+                 palm_offset: torch.Tensor, thumb: int = 0, dims: int = 2, standoff: float = 0.02,
+                 dz_range: float = 0.02, angle_range: float = math.pi / 4) -> None:
+        super().__init__()
+        if isinstance(dims, bool) or not isinstance(dims, int) or not 2 <= dims <= 6:
+            raise ValueError(f"dims must be an integer in 2..6, got {dims!r}")
+        if isinstance(thumb, bool) or not isinstance(thumb, int) or not 0 <= thumb <= 3:
+            raise ValueError(f"thumb must be an integer in 0..3, got {thumb!r}")
+        if not standoff >= 0 or not dz_range >= 0 or not angle_range >= 0:
+            raise ValueError("standoff, dz_range and angle_range must be non-negative")
+        as64 = lambda value: torch.as_tensor(value, dtype=torch.float64).clone()  # noqa: E731
+        normal, u_axis, v_axis = as64(normal), as64(u_axis), as64(v_axis)
+        thumb_dir = (u_axis, v_axis, -u_axis, -v_axis)[thumb]
+        y_axis = -thumb_dir
+        rotation = torch.stack([torch.linalg.cross(y_axis, normal), y_axis, normal], dim=1)
+        self.dims, self.thumb = dims, thumb
+        self.standoff, self.dz_range, self.angle_range = float(standoff), float(dz_range), float(angle_range)
+        self.register_buffer("center", as64(center))
+        self.register_buffer("normal", normal)
+        self.register_buffer("u_axis", u_axis)
+        self.register_buffer("v_axis", v_axis)
+        self.register_buffer("half_extents", as64([half_u, half_v]))
+        self.register_buffer("rotation0", rotation)
+        self.register_buffer("palm_inverse", torch.linalg.inv(as64(palm_offset)))
+
+    @classmethod
+    def from_obb(cls, obb: Any, facet: int = 0, thumb: int = 0, dims: int = 2,
+                 palm_offset: Optional[torch.Tensor] = None, **kwargs) -> "GraspPose":
+        """Build from ``obb.facet(facet)`` (see ``facet_geometry``); other kwargs as ``__init__``."""
+        if palm_offset is None:
+            from .hand import HandKinematics  # only here: building the hand reads its meshes
+            palm_offset = HandKinematics().palm_frame
+        return cls(**facet_geometry(obb, facet), palm_offset=palm_offset, thumb=thumb, dims=dims, **kwargs)
+
+    @property
+    def thumb_direction(self) -> torch.Tensor:
+        """The thumb direction ``t`` in the object frame, ``(3,)``."""
+        return -self.rotation0[:, 1]
+
+    def full_params(self, params: torch.Tensor) -> torch.Tensor:
+        """Validate ``B x dims`` (or ``dims``) params and pad them to ``B x 6`` with 0.5.
+
+        Raises:
+            ValueError: naming ``params`` if its width is not ``dims``, it has NaN or leaves [0, 1].
+        """
+        params = torch.as_tensor(params, dtype=self.center.dtype, device=self.center.device)
+        if params.dim() == 0 or params.shape[-1] != self.dims or params.dim() > 2:
+            raise ValueError(f"params must have shape (B, {self.dims}) or ({self.dims},), got {tuple(params.shape)}")
+        params = params.reshape(-1, self.dims)
+        if torch.isnan(params).any():
+            raise ValueError("params contains NaN")
+        if (params < 0).any() or (params > 1).any():
+            raise ValueError("params must lie in [0, 1]")
+        pad = params.new_full((params.shape[0], 6 - self.dims), 0.5)
+        return torch.cat([params, pad], dim=1)
+
+    def palm_poses(self, params: torch.Tensor) -> torch.Tensor:
+        """Palm frames ``B x 4 x 4`` in the object frame for params ``B x dims`` (formula above)."""
+        full = 2.0 * self.full_params(params) - 1.0
+        offset = (full[:, :1] * self.half_extents[0] * self.u_axis + full[:, 1:2] * self.half_extents[1] * self.v_axis
+                  + (self.standoff + full[:, 2:3] * self.dz_range) * self.normal)
+        poses = torch.zeros(full.shape[0], 4, 4, dtype=full.dtype, device=full.device)
+        poses[:, :3, :3] = self.rotation0 @ _rotations(full[:, 3:] * self.angle_range)
+        poses[:, :3, 3] = self.center + offset
+        poses[:, 3, 3] = 1.0
+        return poses
+
+    def forward(self, params: torch.Tensor) -> torch.Tensor:
+        """Hand base poses ``B x 4 x 4`` in the object frame: ``T_base = T_palm · T_base_palm⁻¹``."""
+        return self.palm_poses(params) @ self.palm_inverse

@@ -1,0 +1,92 @@
+"""GraspPose: palm parallel to the facet at the stand-off, thumb directions, batching, validation."""
+
+import math
+
+import pytest
+import torch
+
+from kinematics import GraspPose, HandKinematics
+
+
+class _Box:
+    """A minimal OBB stand-in: facet 0 is the +z face of a 0.1 x 0.06 x 0.2 box, shifted."""
+
+    def facet(self, index):
+        return {"center": [0.01, 0.02, 0.13], "normal": [0.0, 0.0, 1.0], "u_axis": [1.0, 0.0, 0.0],
+                "v_axis": [0.0, 1.0, 0.0], "half_u": 0.05, "half_v": 0.03}
+
+
+@pytest.fixture(scope="module")
+def hand():
+    return HandKinematics()
+
+
+def _pose(hand, **kwargs):
+    return GraspPose.from_obb(_Box(), facet=0, palm_offset=hand.palm_frame, **kwargs)
+
+
+@pytest.mark.parametrize("thumb", range(4))
+def test_palm_parallel_at_standoff(hand, thumb):
+    pose = _pose(hand, thumb=thumb, standoff=0.015)
+    base = pose(torch.tensor([[0.5, 0.5]], dtype=torch.float64))
+    palm = base @ hand.palm_frame
+    approach = palm[0, :3, :3] @ hand.approach_direction
+    assert torch.allclose(approach, torch.tensor([0.0, 0.0, -1.0], dtype=torch.float64), atol=1e-12)
+    assert torch.allclose(palm[0, :3, 3], torch.tensor([0.01, 0.02, 0.145], dtype=torch.float64), atol=1e-12)
+    assert torch.allclose(base[0, :3, :3] @ base[0, :3, :3].T, torch.eye(3, dtype=torch.float64), atol=1e-12)
+    assert float(torch.linalg.det(base[0, :3, :3])) == pytest.approx(1.0)
+
+
+def test_thumb_directions_orthogonal(hand):
+    directions = torch.stack([_pose(hand, thumb=t).thumb_direction for t in range(4)])
+    gram = directions @ directions.T
+    expected = torch.tensor([[1, 0, -1, 0], [0, 1, 0, -1], [-1, 0, 1, 0], [0, -1, 0, 1]], dtype=torch.float64)
+    assert torch.allclose(gram, expected, atol=1e-12)
+    # The thumb (hand -y) really points along the chosen direction.
+    for t in range(4):
+        base = _pose(hand, thumb=t)(torch.tensor([0.5, 0.5], dtype=torch.float64))
+        assert torch.allclose(-base[0, :3, 1], directions[t], atol=1e-12)
+
+
+def test_dx_dy_span_the_facet(hand):
+    pose = _pose(hand, standoff=0.02)
+    corners = torch.tensor([[0.0, 0.0], [1.0, 1.0]], dtype=torch.float64)
+    palm = pose.palm_poses(corners)
+    assert torch.allclose(palm[0, :3, 3], torch.tensor([-0.04, -0.01, 0.15], dtype=torch.float64), atol=1e-12)
+    assert torch.allclose(palm[1, :3, 3], torch.tensor([0.06, 0.05, 0.15], dtype=torch.float64), atol=1e-12)
+
+
+def test_six_dims_angles_and_dz(hand):
+    pose = _pose(hand, dims=6, standoff=0.02, dz_range=0.01)
+    neutral = pose.palm_poses(torch.full((1, 6), 0.5, dtype=torch.float64))
+    assert torch.allclose(neutral, _pose(hand, standoff=0.02).palm_poses(torch.full((1, 2), 0.5, dtype=torch.float64)))
+    x = torch.tensor([[0.5, 0.5, 1.0, 0.5, 0.5, 1.0]], dtype=torch.float64)
+    palm = pose.palm_poses(x)
+    assert float(palm[0, 2, 3]) == pytest.approx(0.13 + 0.03)
+    relative = neutral[0, :3, :3].T @ palm[0, :3, :3]
+    assert float(torch.atan2(relative[1, 0], relative[0, 0])) == pytest.approx(math.pi / 4)
+
+
+def test_batched_equals_loop(hand):
+    pose = _pose(hand, dims=6, thumb=2)
+    params = torch.rand(7, 6, dtype=torch.float64)
+    batched = pose(params)
+    assert batched.shape == (7, 4, 4)
+    for b in range(7):
+        assert torch.allclose(pose(params[b])[0], batched[b], atol=1e-12)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"dims": 1}, "dims"), ({"dims": 7}, "dims"), ({"thumb": 4}, "thumb"), ({"thumb": -1}, "thumb"),
+    ({"facet": 6}, "facet"), ({"facet": -1}, "facet"),
+])
+def test_bad_arguments(hand, kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        _pose(hand, **kwargs) if "facet" not in kwargs else GraspPose.from_obb(
+            _Box(), palm_offset=hand.palm_frame, **kwargs)
+
+
+@pytest.mark.parametrize("params", [[0.5, 1.2], [-0.1, 0.5], [float("nan"), 0.5], [0.5, 0.5, 0.5]])
+def test_bad_params(hand, params):
+    with pytest.raises(ValueError, match="params"):
+        _pose(hand)(torch.tensor(params, dtype=torch.float64))

@@ -1,0 +1,359 @@
+"""``ubotorch reproduce report DIR``: the paper's Table 1 and Figures 3-4 from a folder of runs.
+
+Reads the run files that :mod:`ubotorch.experiments.runner` wrote under ``DIR/runs`` (any
+problems: synthetic functions or grasp objects) and writes
+
+- ``DIR/table.md``: per problem, the last-iteration mean over runs of the incumbent's mean /
+  worst / std under input noise, BO vs UBO, each with a 95% t confidence interval, and a paired
+  Wilcoxon signed-rank test (two-sided, runs paired by index: same initial design, same
+  robustness perturbations); the paired t-test's p-value is kept in ``summary.json`` too;
+- ``DIR/<problem>_iterations.png``: the three figures against the iteration, mean over runs with
+  a 95% band, BO vs UBO;
+- ``DIR/summary.json``: the table's numbers, p-values and the wall time of the runs.
+
+:func:`figure_functions` draws the paper's Figure 2 (the synthetic functions, their narrow and
+safe optima and a set of sigma points).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import torch
+from matplotlib.figure import Figure
+from scipy import stats
+
+from ubotorch.experiments.runner import read_jsonl
+
+__all__ = [
+    "FIGURES",
+    "PAPER_TABLE1",
+    "load_runs",
+    "confidence_interval",
+    "paired_tests",
+    "summarize",
+    "write_table",
+    "plot_problem",
+    "make_report",
+    "figure_functions",
+    "configure_parser",
+    "main",
+]
+
+FIGURES = ("mean", "worst", "std")
+# Under input noise a good answer has a high mean and worst case and a low spread.
+_HIGHER_IS_BETTER = {"mean": True, "worst": True, "std": False}
+_METHOD_LABELS = {"bo": "BO", "ubo": "UBO"}
+_META_KEYS = ("p_values", "tests", "wall_seconds")  # summary.json's keys that are not problems
+# The paper's Table 1 (BO, UBO) at the last iteration, for comparison (REFERENCE section 4).
+PAPER_TABLE1: Dict[str, Dict[str, Tuple[float, float]]] = {
+    "rkhs": {"mean": (4.863, 4.934), "worst": (2.881, 4.657), "std": (0.554, 0.065)},
+    "gmix": {"mean": (0.080, 0.093), "worst": (0.023, 0.053), "std": (0.027, 0.014)},
+    "bottle": {"mean": (0.550, 0.567), "worst": (0.390, 0.430), "std": (0.077, 0.065)},
+    "mug": {"mean": (0.119, 0.114), "worst": (0.051, 0.059), "std": (0.029, 0.027)},
+    "glass": {"mean": (0.421, 0.452), "worst": (0.080, 0.252), "std": (0.184, 0.087)},
+    "drill": {"mean": (0.101, 0.108), "worst": (0.050, 0.068), "std": (0.030, 0.018)},
+}
+
+
+def load_runs(out_dir: Union[str, Path]) -> Dict[str, Dict[str, Dict[int, Dict[str, Any]]]]:
+    """Finished runs of a folder: ``{problem: {method: {run: run data}}}``.
+
+    Run data: ``iterations`` (the iterations with a robustness record, sorted), one array per
+    figure aligned with them, and ``seconds``. Unfinished runs are left out: their last
+    iteration does not exist yet.
+    """
+    runs: Dict[str, Dict[str, Dict[int, Dict[str, Any]]]] = {}
+    for path in sorted((Path(out_dir) / "runs").glob("*.jsonl")):
+        if path.name.endswith(".loop.jsonl"):
+            continue
+        records = read_jsonl(path)
+        done = [r for r in records if r["type"] == "done"]
+        if not records or not done:
+            continue
+        spec = records[0]["spec"]
+        by_iteration = {r["iteration"]: r for r in records if r["type"] == "robustness"}
+        iterations = sorted(by_iteration)
+        data = {"iterations": np.array(iterations), "seconds": done[-1]["seconds"]}
+        for figure in FIGURES:
+            data[figure] = np.array([by_iteration[i][figure] for i in iterations], dtype=float)
+        runs.setdefault(spec["problem"], {}).setdefault(spec["method"], {})[spec["run"]] = data
+    return runs
+
+
+def confidence_interval(values: Sequence[float], level: float = 0.95) -> Tuple[float, float]:
+    """Student-t confidence interval of the mean of ``values`` (NaNs if fewer than 2 values)."""
+    values = np.asarray(values, dtype=float)
+    if values.size < 2:
+        return (math.nan, math.nan)
+    mean, sem = values.mean(), stats.sem(values)
+    if sem == 0:  # scipy rejects a zero scale; the interval is then the point itself
+        return (float(mean), float(mean))
+    low, high = stats.t.interval(level, values.size - 1, loc=mean, scale=sem)
+    return (float(low), float(high))
+
+
+def paired_tests(bo: Sequence[float], ubo: Sequence[float]) -> Dict[str, float]:
+    """Two-sided paired tests of UBO against BO: ``{"wilcoxon": p, "ttest": p}``.
+
+    Identical samples give p = 1 (no evidence of a difference); fewer than 2 pairs give NaN.
+    """
+    bo, ubo = np.asarray(bo, dtype=float), np.asarray(ubo, dtype=float)
+    if bo.size < 2:
+        return {"wilcoxon": math.nan, "ttest": math.nan}
+    if np.all(ubo == bo):
+        return {"wilcoxon": 1.0, "ttest": 1.0}
+    return {
+        "wilcoxon": float(stats.wilcoxon(ubo, bo).pvalue),
+        "ttest": float(stats.ttest_rel(ubo, bo).pvalue),
+    }
+
+
+def _last(run: Dict[str, Any], figure: str, iteration: int) -> float:
+    return float(run[figure][list(run["iterations"]).index(iteration)])
+
+
+def _common_iterations(methods: Dict[str, Dict[int, Dict[str, Any]]]) -> List[int]:
+    sets = [set(run["iterations"].tolist()) for runs in methods.values() for run in runs.values()]
+    return sorted(set.intersection(*sets)) if sets else []
+
+
+def summarize(out_dir: Union[str, Path]) -> Dict[str, Any]:
+    """The report's numbers (the content of ``summary.json``).
+
+    Returns:
+        ``{problem: {method: {"mean", "worst", "std", "ci95": {figure: [lo, hi]}, "runs",
+        "iterations", "seconds_per_run"}}, "p_values": {problem: {figure: Wilcoxon p}},
+        "tests": {problem: {"p_values": "wilcoxon", "pairs": n, "ttest": {figure: p}}},
+        "wall_seconds": float or None}``;
+        figures are at the last common iteration, averaged over finished runs.
+    """
+    out_dir = Path(out_dir)
+    experiment_path = out_dir / "experiment.json"
+    experiment = json.loads(experiment_path.read_text()) if experiment_path.exists() else {}
+    summary: Dict[str, Any] = {}
+    p_values: Dict[str, Dict[str, float]] = {}
+    tests: Dict[str, Dict[str, Any]] = {}
+    runs = load_runs(out_dir)
+    order = [p for p in experiment.get("problems", {}) if p in runs] + sorted(set(runs) - set(experiment.get("problems", {})))
+    for problem in order:
+        methods = runs[problem]
+        iterations = _common_iterations(methods)
+        if not iterations:
+            continue
+        last = iterations[-1]
+        summary[problem] = {}
+        for method, method_runs in methods.items():
+            entry: Dict[str, Any] = {"ci95": {}}
+            for figure in FIGURES:
+                values = [_last(r, figure, last) for r in method_runs.values()]
+                entry[figure] = float(np.mean(values))
+                entry["ci95"][figure] = list(confidence_interval(values))
+            entry["runs"] = len(method_runs)
+            entry["iterations"] = int(last)
+            entry["seconds_per_run"] = float(np.mean([r["seconds"] for r in method_runs.values()]))
+            summary[problem][method] = entry
+        paired = sorted(set(methods.get("bo", {})) & set(methods.get("ubo", {})))
+        p_values[problem] = {}
+        tests[problem] = {"p_values": "wilcoxon signed-rank, two-sided", "pairs": len(paired), "ttest": {}}
+        for figure in FIGURES:
+            result = paired_tests(
+                [_last(methods["bo"][i], figure, last) for i in paired],
+                [_last(methods["ubo"][i], figure, last) for i in paired],
+            )
+            p_values[problem][figure] = result["wilcoxon"]
+            tests[problem]["ttest"][figure] = result["ttest"]
+    summary["p_values"] = p_values
+    summary["tests"] = tests
+    summary["wall_seconds"] = experiment.get("wall_seconds")
+    return summary
+
+
+def _number(value: float) -> str:
+    return "n/a" if value is None or not math.isfinite(value) else f"{value:.4g}"
+
+
+def _cell(entry: Dict[str, Any], figure: str, bold: bool) -> str:
+    low, high = entry["ci95"][figure]
+    half = (high - low) / 2 if math.isfinite(low) else math.nan
+    text = f"{_number(entry[figure])} ± {_number(half)}"
+    return f"**{text}**" if bold else text
+
+
+def write_table(summary: Dict[str, Any], path: Union[str, Path], labels: Optional[Dict[str, str]] = None) -> None:
+    """Write the Markdown table (paper's Table 1 layout) of a :func:`summarize` result."""
+    labels = labels or {}
+    problems = [p for p in summary if p not in _META_KEYS]
+    header = ["", "runs"]
+    for figure in FIGURES:
+        header += [f"{figure} y_mc(x*) BO", "UBO", "p"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for problem in problems:
+        entries = summary[problem]
+        if not {"bo", "ubo"} <= set(entries):
+            continue
+        row = [labels.get(problem, problem), f"{entries['bo']['runs']} / {entries['ubo']['runs']}"]
+        for figure in FIGURES:
+            sign = 1 if _HIGHER_IS_BETTER[figure] else -1
+            ubo_better = sign * (entries["ubo"][figure] - entries["bo"][figure]) > 0
+            bo_better = sign * (entries["bo"][figure] - entries["ubo"][figure]) > 0
+            row += [
+                _cell(entries["bo"], figure, bo_better),
+                _cell(entries["ubo"], figure, ubo_better),
+                _number(summary["p_values"][problem][figure]),
+            ]
+        lines.append("| " + " | ".join(row) + " |")
+    iterations = {summary[p]["ubo"]["iterations"] for p in problems if "ubo" in summary[p]}
+    lines += [
+        "",
+        f"Incumbent's robustness at the last iteration ({', '.join(map(str, sorted(iterations)))}), mean over runs "
+        "± half-width of the 95% Student-t confidence interval; bold: the better method (higher mean and worst, "
+        "lower std). p: two-sided Wilcoxon signed-rank test on the runs paired by index (same initial design, "
+        "same robustness perturbations); paired t-test p-values are in summary.json.",
+    ]
+    known = [p for p in problems if p in PAPER_TABLE1]
+    if known:
+        lines += ["", "The paper's Table 1 (BO / UBO), for comparison:", "", "| | mean | worst | std |", "|---|---|---|---|"]
+        for problem in known:
+            cells = [f"{bo:.3f} / {ubo:.3f}" for bo, ubo in (PAPER_TABLE1[problem][f] for f in FIGURES)]
+            lines.append(f"| {labels.get(problem, problem)} | " + " | ".join(cells) + " |")
+    wall = summary.get("wall_seconds")
+    if wall is not None:
+        lines += ["", f"Wall time of the runs: {wall / 60:.1f} min."]
+    Path(path).write_text("\n".join(lines) + "\n")
+
+
+def plot_problem(methods: Dict[str, Dict[int, Dict[str, Any]]], label: str, path: Union[str, Path]) -> None:
+    """Mean / worst / std against the iteration, mean over runs with a 95% band, BO vs UBO."""
+    iterations = _common_iterations(methods)
+    figure = Figure(figsize=(13, 3.6), layout="constrained")
+    axes = figure.subplots(1, len(FIGURES))
+    for ax, name in zip(axes, FIGURES):
+        for color, method in zip(("C0", "C3"), ("bo", "ubo")):
+            if method not in methods:
+                continue
+            values = np.array([[_last(r, name, i) for i in iterations] for r in methods[method].values()])
+            mean = values.mean(0)
+            bands = np.array([confidence_interval(values[:, j]) for j in range(len(iterations))])
+            ax.plot(iterations, mean, color=color, label=f"{_METHOD_LABELS[method]} ({len(values)} runs)")
+            ax.fill_between(iterations, bands[:, 0], bands[:, 1], color=color, alpha=0.2, linewidth=0)
+        ax.set_xlabel("iteration")
+        ax.set_title(f"{label}: {name} y_mc(x*)" if name != "std" else f"{label}: std y_mc(x*)")
+        ax.grid(alpha=0.3)
+    axes[0].legend()
+    figure.savefig(path, dpi=120)
+
+
+def make_report(out_dir: Union[str, Path]) -> Dict[str, Any]:
+    """Write ``table.md``, ``summary.json`` and one figure per problem into ``out_dir``.
+
+    Returns:
+        The summary (as written to ``summary.json``, NaN written as null).
+    """
+    out_dir = Path(out_dir)
+    summary = summarize(out_dir)
+    experiment_path = out_dir / "experiment.json"
+    labels = json.loads(experiment_path.read_text()).get("problems", {}) if experiment_path.exists() else {}
+    write_table(summary, out_dir / "table.md", labels)
+    runs = load_runs(out_dir)
+    for problem in summary:
+        if problem in runs:
+            plot_problem(runs[problem], labels.get(problem, problem), out_dir / f"{problem}_iterations.png")
+    summary = _without_nan(summary)
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
+def _without_nan(value: Any) -> Any:
+    # NaN is not JSON; null says "not computable" (e.g. a confidence interval from one run).
+    if isinstance(value, dict):
+        return {k: _without_nan(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_without_nan(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _expected_under_noise(function, X: torch.Tensor, std: float, num_samples: int = 256) -> torch.Tensor:
+    # The robustness protocol on a grid: E f(x + eps), coordinates leaving [0, 1] reset to x's.
+    generator = torch.Generator().manual_seed(0)
+    eps = std * torch.randn(num_samples, X.shape[-1], generator=generator, dtype=X.dtype)
+    samples = X.unsqueeze(-2) + eps
+    samples = torch.where((samples < 0) | (samples > 1), X.unsqueeze(-2).expand_as(samples), samples)
+    return function.evaluate_true(samples).mean(-1)
+
+
+def figure_functions(out: Union[str, Path]) -> Path:
+    """The paper's Figure 2: RKHS and G-Mix with their narrow and safe optima and sigma points.
+
+    The safe optimum is the maximiser of E f(x + eps) under the paper's input noise (0.01 for
+    RKHS, 0.1 for G-Mix); sigma points are the unscented transform's (kappa = 3 - d) there.
+
+    Args:
+        out: folder (``out/functions.png`` is written) or a ``.png`` path.
+
+    Returns:
+        The path of the PNG.
+    """
+    from ubotorch.experiments.synthetic import PROTOCOLS
+    from ubotorch.test_functions import RKHS, GaussianMixture
+    from ubotorch.unscented import UnscentedTransform
+
+    out = Path(out)
+    path = out if out.suffix == ".png" else out / "functions.png"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure = Figure(figsize=(12, 4.5), layout="constrained")
+    left, right = figure.subplots(1, 2)
+
+    rkhs, std = RKHS(), PROTOCOLS["rkhs"]["input_noise_std"]
+    x = torch.linspace(0, 1, 2001, dtype=torch.float64).unsqueeze(-1)
+    values, expected = rkhs.evaluate_true(x), _expected_under_noise(rkhs, x, std)
+    narrow, safe = x[values.argmax()], x[expected.argmax()]
+    left.plot(x.squeeze(-1), values, color="k", lw=1, label="f(x)")
+    left.plot(x.squeeze(-1), expected, color="C2", lw=1, ls="--", label=f"E f(x + ε), σx = {std}")
+    for point, color, name in ((narrow, "C0", "narrow"), (safe, "C3", "safe")):
+        sigma = UnscentedTransform(1, std=std).sigma_points(point).squeeze(0)
+        left.plot(sigma[:, 0], rkhs.evaluate_true(sigma), "o", color=color, ms=5, label=f"{name} optimum x = {point.item():.3f}, sigma points")
+    left.set_title("RKHS")
+    left.set_xlabel("x")
+    left.legend(fontsize=8, loc="lower left")
+
+    gmix, std = GaussianMixture(), PROTOCOLS["gmix"]["input_noise_std"]
+    u = torch.linspace(0, 1, 101, dtype=torch.float64)
+    grid = torch.stack(torch.meshgrid(u, u, indexing="xy"), -1)
+    values, expected = gmix.evaluate_true(grid), _expected_under_noise(gmix, grid, std, num_samples=128)
+    contours = right.contourf(u, u, values, levels=30, cmap="viridis")
+    right.contour(u, u, expected, levels=8, colors="w", linewidths=0.6)
+    figure.colorbar(contours, ax=right, label="f(u)")
+    for values_, color, name in ((values, "C0", "narrow"), (expected, "C3", "safe")):
+        point = grid.reshape(-1, 2)[values_.argmax()]
+        sigma = UnscentedTransform(2, std=std).sigma_points(point).squeeze(0)
+        right.plot(sigma[:, 0], sigma[:, 1], "o", color=color, ms=5, mec="w", label=f"{name} optimum ({point[0]:.2f}, {point[1]:.2f}), sigma points")
+        right.plot(*point, "*", color=color, ms=14, mec="w")
+    right.set_title(f"G-Mix (white: E f(u + ε), σx = {std})")
+    right.set_xlabel("u1")
+    right.set_ylabel("u2")
+    right.legend(fontsize=8, loc="upper right")
+    figure.savefig(path, dpi=120)
+    return path
+
+
+def configure_parser(parser: argparse.ArgumentParser) -> None:
+    """Options of ``ubotorch reproduce report``."""
+    parser.add_argument("dir", help="experiment folder written by `ubotorch reproduce synthetic|grasp`")
+
+
+def main(args: argparse.Namespace) -> int:
+    """Write the report of ``args.dir``; 1 if it holds no finished run."""
+    summary = make_report(args.dir)
+    problems = [p for p in summary if p not in _META_KEYS]
+    if not problems:
+        print(f"no finished runs under {args.dir}/runs")
+        return 1
+    print(Path(args.dir, "table.md").read_text())
+    return 0

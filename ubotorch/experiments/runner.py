@@ -382,8 +382,12 @@ def update_experiment(out_dir: Union[str, Path], problems: Dict[str, str], sessi
     os.replace(tmp, path)  # atomic: a kill never leaves a half-written file
 
 
-def _describe(spec: RunSpec, outcome: Dict[str, Any]) -> str:
-    return f"{spec.stem} failed: {outcome.get('error')}"
+def _label(spec: RunSpec) -> str:
+    # A problem that cannot be built fails its own runs (recorded by run_one), not the whole set.
+    try:
+        return load_problem(spec.factory, spec.problem).label or spec.problem
+    except Exception:  # noqa: BLE001
+        return spec.problem
 
 
 def _run_pool(specs, out_dir, workers, on_outcome, advance) -> None:
@@ -470,8 +474,7 @@ def run_all(
     specs = list(specs)
     if len({s.stem for s in specs}) != len(specs):
         raise ValueError("specs must be distinct (problem, method, run) triples")
-    labels = {s.problem: load_problem(s.factory, s.problem).label or s.problem for s in specs}
-    update_experiment(out_dir, labels)
+    update_experiment(out_dir, {s.problem: _label(s) for s in specs})
 
     outcomes: Dict[str, Dict[str, Any]] = {}
     started = time.time()
@@ -482,7 +485,7 @@ def run_all(
         outcomes[spec.stem] = outcome
         run_bar.update(1)
         if outcome["status"] == "failed":
-            message = _describe(spec, outcome)
+            message = f"{spec.stem} failed: {outcome.get('error')}"
             logger.error(message)
             tqdm.write(message)
         elif outcome["status"] == "skipped" and ray_address is not None:
@@ -494,8 +497,14 @@ def run_all(
         if ray_address is not None:
             _run_ray(specs, out_dir, workers, ray_address, on_outcome)
         elif workers <= 1:
-            for spec in specs:
-                on_outcome(spec, _run_safely(spec, str(out_dir), eval_bar.update))
+            # One thread, as in a pool worker, so that a run gives the same numbers either way.
+            threads = torch.get_num_threads()
+            torch.set_num_threads(1)
+            try:
+                for spec in specs:
+                    on_outcome(spec, _run_safely(spec, str(out_dir), eval_bar.update))
+            finally:
+                torch.set_num_threads(threads)
         else:
             _run_pool(specs, out_dir, workers, on_outcome, eval_bar.update)
     finally:

@@ -1,0 +1,125 @@
+"""Runner: an interrupted run continues to the evaluations of an uninterrupted one; failures stay local."""
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from ubotorch.cli import main as cli_main
+from ubotorch.experiments.runner import RunSpec, derive_seed, read_jsonl, run_all, run_one
+
+ROOT = Path(__file__).resolve().parents[2]
+SMOKE = ["--function", "rkhs", "--runs", "1", "--init", "3", "--iters", "3", "--workers", "1", "--quiet", "--no-report"]
+FACTORY = "ubotorch.experiments.synthetic:make_problem"
+
+
+def _evaluations(out, stem):
+    return [(r["x"], r["y"]) for r in read_jsonl(out / "runs" / f"{stem}.loop.jsonl") if r["type"] == "evaluation"]
+
+
+def _robustness(out, stem):
+    records = read_jsonl(out / "runs" / f"{stem}.jsonl")
+    # Wall-clock seconds differ between sessions; everything else must be identical.
+    return [{k: v for k, v in r.items() if k != "seconds"} for r in records if r["type"] == "robustness"]
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    out = tmp_path_factory.mktemp("uninterrupted")
+    assert cli_main(["reproduce", "synthetic", *SMOKE, "--out", str(out)]) == 0
+    return out
+
+
+def test_killed_run_continues_to_the_same_evaluations(uninterrupted, tmp_path):
+    out = tmp_path / "killed"
+    env = {**os.environ, "PYTHONPATH": f"{ROOT}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+    command = [sys.executable, "-m", "ubotorch.experiments.synthetic", *SMOKE, "--out", str(out)]
+    process = subprocess.Popen(command, env=env, cwd=ROOT, start_new_session=True)
+    log = out / "runs" / "rkhs-bo-000.loop.jsonl"
+    deadline = time.time() + 120
+    try:
+        # Kill in the middle of the BO run: after the initial design and one iteration.
+        while len(read_jsonl(log)) < 5 and process.poll() is None and time.time() < deadline:
+            time.sleep(0.05)
+    finally:
+        os.killpg(process.pid, signal.SIGKILL)
+        process.wait()
+    assert 0 < len(_evaluations(out, "rkhs-bo-000")) < 6, "the run must be killed mid-way"
+    assert cli_main(["reproduce", "synthetic", *SMOKE, "--out", str(out)]) == 0
+    for stem in ("rkhs-bo-000", "rkhs-ubo-000"):
+        assert _evaluations(out, stem) == _evaluations(uninterrupted, stem)
+        assert _robustness(out, stem) == _robustness(uninterrupted, stem)
+
+
+def test_truncated_files_are_completed(uninterrupted, tmp_path):
+    out = tmp_path / "truncated"
+    shutil.copytree(uninterrupted, out)
+    stem = "rkhs-ubo-000"
+    run_file, log = out / "runs" / f"{stem}.jsonl", out / "runs" / f"{stem}.loop.jsonl"
+    # As after a kill between the loop's log line and the robustness line, mid-write of both:
+    # the last two robustness records and the done record lost, the log's last line torn.
+    lines = run_file.read_text().splitlines(keepends=True)
+    run_file.write_text("".join(lines[:-3]) + lines[-3][:10])
+    data = log.read_bytes()
+    log.write_bytes(data[: len(data) - 40])
+    assert cli_main(["reproduce", "synthetic", *SMOKE, "--out", str(out)]) == 0
+    assert _evaluations(out, stem) == _evaluations(uninterrupted, stem)
+    assert _robustness(out, stem) == _robustness(uninterrupted, stem)
+    assert read_jsonl(run_file)[-1]["type"] == "done"
+
+
+def _spec(problem="rkhs", method="bo", **kw):
+    return RunSpec(problem, method, 0, FACTORY, n_init=2, n_iter=0, input_noise_std=0.01, noise=1e-6,
+                   robustness_samples=10, final_robustness_samples=20, **kw)
+
+
+def test_a_failed_run_does_not_stop_the_others(tmp_path):
+    outcomes = run_all([_spec("no-such-function"), _spec()], tmp_path, workers=1, progress=False)
+    assert [o["status"] for o in outcomes] == ["failed", "done"]
+    assert "no-such-function" in outcomes[0]["error"]
+    errors = [r for r in read_jsonl(tmp_path / "runs" / "no-such-function-bo-000.jsonl") if r["type"] == "error"]
+    assert errors and "Traceback" in errors[0]["traceback"]
+    # The last iteration is measured with its own, larger sample.
+    final = [r for r in read_jsonl(tmp_path / "runs" / "rkhs-bo-000.jsonl") if r["type"] == "robustness"]
+    assert [(r["iteration"], r["samples"]) for r in final] == [(0, 20)]
+    assert json.loads((tmp_path / "experiment.json").read_text())["sessions"][-1]["failed"] == 1
+
+
+def test_another_protocol_in_the_same_folder_is_refused(tmp_path):
+    run_file = tmp_path / "runs" / "rkhs-bo-000.jsonl"
+    run_file.parent.mkdir()
+    run_file.write_text(json.dumps({"type": "spec", "spec": _spec().to_dict()}) + "\n")
+    other = RunSpec("rkhs", "bo", 0, FACTORY, n_init=3, n_iter=0, input_noise_std=0.01, noise=1e-6)
+    with pytest.raises(ValueError, match="another protocol"):
+        run_one(other, tmp_path)
+
+
+def test_seeds_depend_on_problem_and_run_only():
+    assert _spec(method="bo").seed == _spec(method="ubo").seed == derive_seed("rkhs", 0, 0)
+    assert _spec(base_seed=1).seed != _spec().seed
+    with pytest.raises(ValueError, match="method"):
+        _spec(method="random")
+
+
+def test_ray_missing_says_what_to_install(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # makes `import ray` fail
+    with pytest.raises(ImportError, match=r"ubotorch\[ray\]"):
+        run_all([_spec()], tmp_path, ray_address="local", progress=False)
+
+
+def test_ray_backend(tmp_path):
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False)
+    try:
+        outcomes = run_all([_spec(), _spec(method="ubo")], tmp_path, workers=2, ray_address="local", progress=False)
+        assert [o["status"] for o in outcomes] == ["done", "done"]
+        # Files are shipped back by the driver; a second pass finds them finished.
+        again = run_all([_spec(), _spec(method="ubo")], tmp_path, workers=2, ray_address="local", progress=False)
+        assert [o["status"] for o in again] == ["skipped", "skipped"]
+    finally:
+        ray.shutdown()

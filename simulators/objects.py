@@ -1,0 +1,386 @@
+"""Graspable objects: procedural stand-ins for the paper's four, mesh loading and the PCA box.
+
+Each procedural object is ONE watertight, consistently wound triangle mesh, built without a
+boolean engine (none ships with trimesh's dependencies here): bodies of revolution from a
+closed profile, the mug's handle swept from one wall patch to another and stitched into the
+holes left by removing those patches, the drill an extruded side silhouette.  Sizes follow the
+YCB meshes (REFERENCE section 7), in metres, z up, base on z = 0 for the revolved objects.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from typing import Dict, List, Sequence, Tuple
+
+import numpy as np
+import trimesh
+
+__all__ = ["OBJECT_NAMES", "make_object", "load_mesh", "Facet", "OrientedBoundingBox"]
+
+OBJECT_NAMES = ("bottle", "mug", "glass", "drill")
+
+# Angular resolution of revolved objects: fine enough that the facetted wall is within
+# 0.2 % of the circle, coarse enough to keep PyBullet's triangle-mesh queries fast.
+_SECTIONS = 48
+
+
+def _revolve(profile: Sequence[Tuple[float, float]], sections: int = _SECTIONS):
+    """Revolves an (r, z) profile whose first and last points lie on the axis (r = 0).
+
+    Returns:
+        vertices (V x 3), a dict {(profile index, section): cell's two triangles as rows of
+        ``faces``}, faces (F x 3), and ``index(i, j)`` -> vertex id of profile point i at
+        section j (sections wrap around).
+    """
+    profile = np.asarray(profile, dtype=np.float64)
+    if profile[0, 0] != 0 or profile[-1, 0] != 0 or np.any(profile[1:-1, 0] <= 0):
+        raise ValueError("profile must start and end on the axis and stay off it in between")
+    theta = 2.0 * np.pi * np.arange(sections) / sections
+    rings = profile[1:-1]
+    ring_vertices = np.stack(
+        [rings[:, :1] * np.cos(theta), rings[:, :1] * np.sin(theta), np.repeat(rings[:, 1:], sections, 1)], axis=2
+    ).reshape(-1, 3)
+    bottom, top = len(ring_vertices), len(ring_vertices) + 1
+    vertices = np.vstack([ring_vertices, [[0, 0, profile[0, 1]], [0, 0, profile[-1, 1]]]])
+
+    def index(i: int, j: int) -> int:
+        return (i - 1) * sections + j % sections
+
+    faces: List[List[int]] = []
+    cells: Dict[Tuple[int, int], Tuple[int, int]] = {}
+    last = len(profile) - 2
+    for j in range(sections):
+        faces.append([bottom, index(1, j + 1), index(1, j)])
+        faces.append([top, index(last, j), index(last, j + 1)])
+    for i in range(1, last):
+        for j in range(sections):
+            a, b, c, d = index(i, j), index(i, j + 1), index(i + 1, j + 1), index(i + 1, j)
+            cells[(i, j % sections)] = (len(faces), len(faces) + 1)
+            faces += [[a, b, c], [a, c, d]]
+    return vertices, cells, np.asarray(faces), index
+
+
+def _finish(vertices: np.ndarray, faces: np.ndarray) -> trimesh.Trimesh:
+    """Makes the mesh's winding consistent and outward, then checks it is a proper solid."""
+    mesh = trimesh.Trimesh(vertices, faces, process=True)
+    mesh.fix_normals()
+    _validate(mesh, "procedural mesh")
+    return mesh
+
+
+def _bottle() -> trimesh.Trimesh:
+    """Mustard-bottle-like: elliptic body 0.090 x 0.066, shoulder, round neck and cap, 0.191 tall."""
+    profile = [
+        (0.0, 0.0), (0.028, 0.0), (0.033, 0.005), (0.033, 0.125), (0.031, 0.138), (0.025, 0.149),
+        (0.017, 0.156), (0.013, 0.160), (0.013, 0.168), (0.015, 0.168), (0.015, 0.186), (0.010, 0.191),
+        (0.0, 0.191),
+    ]
+    vertices, _, faces, _ = _revolve(profile)
+    # Widen x only on the body and fade to round at the neck, so the cap stays circular.
+    stretch = 1.0 + (0.090 / 0.066 - 1.0) * np.interp(vertices[:, 2], [0.125, 0.158], [1.0, 0.0])
+    vertices[:, 0] *= stretch
+    return _finish(vertices, faces)
+
+
+def _glass() -> trimesh.Trimesh:
+    """Tumbler: hollow truncated cone, radius 0.031 at the base to 0.040 at the rim, 0.12 tall."""
+    height, wall, base = 0.12, 0.003, 0.01
+
+    def outer(z: float) -> float:
+        return 0.031 + (0.040 - 0.031) * z / height
+
+    profile = [
+        (0.0, 0.0), (0.029, 0.0), (outer(0.002), 0.002), (outer(height), height),
+        (outer(height) - wall, height), (outer(base) - wall, base), (0.0, base),
+    ]
+    vertices, _, faces, _ = _revolve(profile)
+    return _finish(vertices, faces)
+
+
+def _mug() -> trimesh.Trimesh:
+    """Mug: cylindrical cup, outer radius 0.0465, 0.081 tall, C-shaped handle on +x.
+
+    The outer wall is a regular (z, theta) grid; two 2 x 2 cell patches around theta = 0 are
+    removed and a square-section tube swept along a half-ellipse joins their boundary loops,
+    so the result is a single closed surface.
+    """
+    radius, height, wall, base, n_cells = 0.0465, 0.081, 0.004, 0.006, 11
+    wall_z = np.linspace(0.004, height, n_cells + 1)
+    profile = [(0.0, 0.0), (radius - 0.004, 0.0)] + [(radius, z) for z in wall_z]
+    profile += [(radius - wall, height), (radius - wall, base), (0.0, base)]
+    vertices, cells, faces, index = _revolve(profile)
+    upper, lower = 2 + 9, 2 + 3  # profile indices of the patch centre rings (wall rows 9 and 3)
+    removed = [f for i in (upper - 1, upper, lower - 1, lower) for j in (-1, 0) for f in cells[(i, j % _SECTIONS)]]
+    # The patch boundary, walked once: (ring offset from the centre ring, section).
+    loop = [(-1, -1), (-1, 0), (-1, 1), (0, 1), (1, 1), (1, 0), (1, -1), (0, -1)]
+    a = np.array([radius * np.sin(2 * np.pi * j / _SECTIONS) for _, j in loop])  # across the handle (y)
+    b = np.array([wall_z[9 + di] - wall_z[9] for di, _ in loop])  # along the path normal
+    z_mid, half_z = 0.5 * (wall_z[9] + wall_z[3]), 0.5 * (wall_z[9] - wall_z[3])
+    reach = 0.024 - b.max()  # the handle's outer side ends 0.024 beyond the wall, as YCB's
+    num_rings = 16
+    rings = [[index(upper + di, j) for di, j in loop]]
+    new_vertices = []
+    for k in range(1, num_rings):
+        phi = 0.5 * np.pi - np.pi * k / num_rings
+        normal = np.array([half_z * np.cos(phi), reach * np.sin(phi)])
+        normal /= np.linalg.norm(normal)
+        x = radius + reach * np.cos(phi) + b * normal[0]
+        z = z_mid + half_z * np.sin(phi) + b * normal[1]
+        start = len(vertices) + sum(len(r) for r in new_vertices)
+        new_vertices.append(np.stack([x, a, z], axis=1))
+        rings.append(list(range(start, start + len(loop))))
+    # At the lower end the path normal points down, so offset b lands on ring lower - b.
+    rings.append([index(lower - di, j) for di, j in loop])
+    tube = []
+    for r0, r1 in zip(rings[:-1], rings[1:]):
+        for m in range(len(loop)):
+            n = (m + 1) % len(loop)
+            tube += [[r0[m], r0[n], r1[n]], [r0[m], r1[n], r1[m]]]
+    faces = np.vstack([np.delete(faces, removed, axis=0), tube])
+    return _finish(np.vstack([vertices] + new_vertices), faces)
+
+
+def _ear_clip(polygon: np.ndarray) -> np.ndarray:
+    """Triangulates a simple counter-clockwise polygon (n x 2) by ear clipping -> (n - 2) x 3."""
+    remaining = list(range(len(polygon)))
+    triangles = []
+    while len(remaining) > 3:
+        for k in range(len(remaining)):
+            i, j, l = remaining[k - 1], remaining[k], remaining[(k + 1) % len(remaining)]
+            p, q, r = polygon[i], polygon[j], polygon[l]
+            if np.cross(q - p, r - q) <= 0:  # reflex or flat corner: not an ear
+                continue
+            others = [polygon[m] for m in remaining if m not in (i, j, l)]
+            inside = any(
+                np.cross(q - p, s - p) >= 0 and np.cross(r - q, s - q) >= 0 and np.cross(p - r, s - r) >= 0 for s in others
+            )
+            if not inside:
+                triangles.append([i, j, l])
+                remaining.pop(k)
+                break
+        else:
+            raise ValueError("polygon is not simple and counter-clockwise")
+    triangles.append(remaining)
+    return np.asarray(triangles)
+
+
+def _subdivide(polygon: np.ndarray, step: float) -> np.ndarray:
+    """Splits a closed polygon's edges into pieces <= ``step`` long.
+
+    Evenly spread vertices make the PCA of the vertices follow the silhouette instead of its
+    few corners (a bare 18-corner outline tilts the drill's box by 37 degrees).
+    """
+    pieces = []
+    for p, q in zip(polygon, np.roll(polygon, -1, axis=0)):
+        count = max(1, int(np.ceil(np.linalg.norm(q - p) / step)))
+        pieces.append(p + (q - p) * (np.arange(count) / count)[:, None])
+    return np.vstack(pieces)
+
+
+def _drill() -> trimesh.Trimesh:
+    """Power-drill-like slab: barrel with chuck on top, handle, battery block; 0.057 thick.
+
+    The side silhouette (x forward, y up) is extruded along z, which gives one watertight
+    solid without booleans; the real drill's rounded sections matter little to a power grasp.
+    """
+    outline = np.array([
+        (0.010, 0.000), (0.120, 0.000), (0.120, 0.045), (0.085, 0.045), (0.095, 0.128), (0.150, 0.128),
+        (0.150, 0.143), (0.184, 0.143), (0.184, 0.173), (0.150, 0.173), (0.150, 0.188), (0.010, 0.188),
+        (0.000, 0.178), (0.000, 0.138), (0.010, 0.128), (0.050, 0.128), (0.040, 0.045), (0.010, 0.045),
+    ])
+    outline = _subdivide(outline, 0.005)
+    cap = _ear_clip(outline)
+    n, half = len(outline), 0.0285
+    vertices = np.vstack([np.c_[outline, np.full(n, -half)], np.c_[outline, np.full(n, half)]])
+    side = [[i, (i + 1) % n, (i + 1) % n + n] for i in range(n)] + [[i, (i + 1) % n + n, i + n] for i in range(n)]
+    faces = np.vstack([cap[:, ::-1], cap + n, side])
+    return _finish(vertices, faces)
+
+
+_BUILDERS = {"bottle": _bottle, "mug": _mug, "glass": _glass, "drill": _drill}
+
+
+def make_object(name: str) -> trimesh.Trimesh:
+    """Builds one of the procedural objects.
+
+    Args:
+        name: One of :data:`OBJECT_NAMES`.
+
+    Returns:
+        A new watertight ``trimesh.Trimesh`` (metres, outward normals).
+
+    Raises:
+        ValueError: Unknown name.
+    """
+    if name not in _BUILDERS:
+        raise ValueError(f"unknown object {name!r}; expected one of {OBJECT_NAMES}")
+    return _BUILDERS[name]()
+
+
+def _validate(mesh: trimesh.Trimesh, what: str) -> None:
+    """Raises ValueError unless the mesh is a non-degenerate, watertight solid."""
+    if len(mesh.faces) == 0:
+        raise ValueError(f"{what} is empty (no faces)")
+    if len(mesh.vertices) < 4:
+        raise ValueError(f"{what} is degenerate: {len(mesh.vertices)} vertices, a solid needs at least 4")
+    centred = mesh.vertices - mesh.vertices.mean(axis=0)
+    singular = np.linalg.svd(centred, compute_uv=False)
+    if singular[-1] <= 1e-9 * singular[0]:
+        raise ValueError(f"{what} is flat (its vertices span fewer than 3 dimensions)")
+    if not mesh.is_watertight:
+        raise ValueError(f"{what} is not watertight (open boundary or non-manifold edges)")
+    if not mesh.is_winding_consistent or mesh.volume <= 0:
+        raise ValueError(f"{what} has zero or negative volume (inconsistent winding)")
+
+
+def load_mesh(path: str, scale: float = 1.0) -> trimesh.Trimesh:
+    """Loads a user's OBJ/STL/PLY (any format trimesh reads) as one watertight solid.
+
+    Args:
+        path: File path.
+        scale: Factor > 0 applied to the coordinates (e.g. 0.001 for millimetres).
+
+    Returns:
+        The mesh, duplicate vertices merged and normals made outward.
+
+    Raises:
+        FileNotFoundError: The file does not exist.
+        ValueError: scale <= 0, an unreadable file, or an empty, degenerate, flat or
+            non-watertight mesh.
+    """
+    if not (np.isfinite(scale) and scale > 0):
+        raise ValueError(f"scale must be a positive finite number, got {scale}")
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"mesh file not found: {path}")
+    try:
+        mesh = trimesh.load(path, force="mesh", process=True)
+    except Exception as error:  # trimesh raises many types for unreadable files
+        raise ValueError(f"could not read a mesh from {path}: {error}") from error
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise ValueError(f"mesh {path} is empty (no faces)")
+    mesh.apply_scale(scale)
+    if mesh.is_watertight:
+        mesh.fix_normals()  # files often carry inverted or mixed windings; a closed surface can be repaired
+    _validate(mesh, f"mesh {path}")
+    return mesh
+
+
+@dataclass(frozen=True)
+class Facet:
+    """One face of an oriented bounding box.
+
+    Attributes:
+        center: 3, centre of the face.
+        normal: 3, outward unit normal.
+        u_axis: 3, unit in-plane axis (the larger remaining box axis).
+        v_axis: 3, unit in-plane axis with ``u x v = normal``.
+        half_u: Half extent along ``u_axis``.
+        half_v: Half extent along ``v_axis``.
+    """
+
+    center: np.ndarray
+    normal: np.ndarray
+    u_axis: np.ndarray
+    v_axis: np.ndarray
+    half_u: float
+    half_v: float
+
+
+@dataclass(frozen=True)
+class OrientedBoundingBox:
+    """Oriented bounding box from PCA of the mesh vertices (as Simox places the hand).
+
+    Axes are the covariance eigenvectors, reordered by box extent (axis 0 the longest);
+    where eigenvalues tie (a body of revolution), the tied eigenspace is spanned by the
+    projections of the world axes so the box does not spin with rounding noise.  Signs: axes 0
+    and 1 have their largest-magnitude component positive, axis 2 = axis 0 x axis 1.
+
+    Attributes:
+        center: 3, box centre (midpoint of the extreme projections, not the vertex mean).
+        axes: 3 x 3, columns are the unit box axes, right-handed.
+        half_extents: 3, half sizes along the axes, descending.
+        vertex_mean: 3, mean of the mesh vertices (Simox's torque reference).
+        aabb_max_extent: Largest extent of the axis-aligned bounding box (Simox's torque length).
+    """
+
+    center: np.ndarray
+    axes: np.ndarray
+    half_extents: np.ndarray
+    vertex_mean: np.ndarray
+    aabb_max_extent: float
+
+    @classmethod
+    def from_mesh(cls, mesh: trimesh.Trimesh) -> "OrientedBoundingBox":
+        """Builds the PCA box of ``mesh.vertices`` (N x 3)."""
+        return cls.from_points(np.asarray(mesh.vertices, dtype=np.float64))
+
+    @classmethod
+    def from_points(cls, points: np.ndarray) -> "OrientedBoundingBox":
+        """Builds the PCA box of an N x 3 point set (N >= 4, spanning 3-D)."""
+        points = np.asarray(points, dtype=np.float64)
+        if points.ndim != 2 or points.shape[1] != 3 or len(points) < 4:
+            raise ValueError(f"points must have shape N x 3 with N >= 4, got {points.shape}")
+        mean = points.mean(axis=0)
+        values, vectors = np.linalg.eigh(np.cov((points - mean).T))
+        vectors = _untie(values, vectors)
+        half = 0.5 * np.ptp((points - mean) @ vectors, axis=0)
+        vectors = vectors[:, np.argsort(-half, kind="stable")]
+        for k in (0, 1):
+            if vectors[np.argmax(np.abs(vectors[:, k])), k] < 0:
+                vectors[:, k] = -vectors[:, k]
+        vectors[:, 2] = np.cross(vectors[:, 0], vectors[:, 1])
+        local = (points - mean) @ vectors
+        low, high = local.min(axis=0), local.max(axis=0)
+        center = mean + vectors @ (0.5 * (low + high))
+        aabb = float(np.ptp(points, axis=0).max())
+        return cls(center, vectors, 0.5 * (high - low), mean, aabb)
+
+    def facet(self, i: int) -> Facet:
+        """Facet ``i`` in the order +axis0, -axis0, +axis1, -axis1, +axis2, -axis2.
+
+        ``u`` is the remaining axis of lower index (positive sign), ``v`` the other, signed so
+        ``(u, v, normal)`` is right-handed; ``center = c + sign * h_k * axis_k``.
+        """
+        if isinstance(i, bool) or int(i) != i or not 0 <= i < 6:
+            raise ValueError(f"facet index must be an integer in 0..5, got {i}")
+        k, sign = divmod(int(i), 2)
+        sign = 1.0 - 2.0 * sign
+        normal = sign * self.axes[:, k]
+        iu, iv = [m for m in range(3) if m != k]
+        u = self.axes[:, iu]
+        v = self.axes[:, iv]
+        if np.dot(np.cross(u, v), normal) < 0:
+            v = -v
+        center = self.center + sign * self.half_extents[k] * self.axes[:, k]
+        return Facet(center, normal, u, v, float(self.half_extents[iu]), float(self.half_extents[iv]))
+
+    @property
+    def facets(self) -> Tuple[Facet, ...]:
+        """All six facets, in :meth:`facet` order."""
+        return tuple(self.facet(i) for i in range(6))
+
+    def contains(self, points: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+        """N boolean mask of points within the box (``|R^T (p - c)| <= h + tol``)."""
+        local = (np.asarray(points, dtype=np.float64) - self.center) @ self.axes
+        return np.all(np.abs(local) <= self.half_extents + tol, axis=1)
+
+
+def _untie(values: np.ndarray, vectors: np.ndarray, rel_tol: float = 1e-6) -> np.ndarray:
+    """Replaces bases of (nearly) equal-eigenvalue eigenspaces by projected world axes."""
+    vectors = vectors.copy()
+    scale = max(values.max(), 1e-300)
+    start = 0
+    while start < 3:
+        stop = start + 1
+        while stop < 3 and values[stop] - values[start] <= rel_tol * scale:
+            stop += 1
+        if stop - start > 1:
+            block = vectors[:, start:stop]
+            projected = block @ block.T  # projections of the world axes onto the eigenspace
+            order = np.argsort(-np.linalg.norm(projected, axis=0), kind="stable")[: stop - start]
+            basis, _ = np.linalg.qr(projected[:, np.sort(order)])
+            vectors[:, start:stop] = basis
+        start = stop
+    return vectors

@@ -1,0 +1,345 @@
+"""Exact GP regression with m hyperparameter samples evaluated in one batch.
+
+Conventions (as in BayesOpt, the authors' library):
+
+- outputs are standardised internally, y = (Y − mean(Y)) / std(Y), with std := 1 when
+  n = 1 or Y is constant; the prior mean is 0 on that scale;
+- the prior covariance is s · (C + σ² I): C the unit-variance correlation matrix of
+  the kernel, s the fixed ``outputscale`` and σ² the relative nugget ``noise``;
+- log-lengthscales have an independent Normal(loc, scale) prior per dimension.
+
+Posterior predictions come back in the original units of Y, for the latent f.
+"""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+from typing import Optional, Tuple
+
+import torch
+from torch import Tensor, nn
+
+from .kernels import Matern52Kernel, StationaryKernel, scaled_sqdist
+
+__all__ = ["GP", "LOG_LENGTHSCALE_BOUNDS", "psd_cholesky"]
+
+#: Box for log-lengthscales used by ``fit_map`` and ``sample_hyperparameters``:
+#: lengthscales in [1e-3, 1e2], sensible for inputs normalised to the unit cube.
+LOG_LENGTHSCALE_BOUNDS: Tuple[float, float] = (math.log(1e-3), math.log(1e2))
+
+_JITTERS = tuple(10.0**e for e in range(-10, -1))  # 1e-10 .. 1e-2, relative to the diagonal
+_LOG_2PI = math.log(2.0 * math.pi)
+
+
+def psd_cholesky(K: Tensor) -> Tensor:
+    """Lower Cholesky factor of a batch of PSD matrices with escalating jitter.
+
+    Matrices that fail get jitter · mean(diag) added to their diagonal, jitter from
+    1e-10 up to 1e-2; the others are factorised as they are.
+
+    Args:
+        K: `... x n x n` symmetric matrices.
+
+    Returns:
+        `... x n x n` lower-triangular L with L Lᵀ = K (+ jitter where needed).
+
+    Raises:
+        torch.linalg.LinAlgError: when even a relative jitter of 1e-2 fails
+            (e.g. NaN entries).
+    """
+    L, info = torch.linalg.cholesky_ex(K)
+    if not bool((info > 0).any()):
+        return L
+    eye = torch.eye(K.shape[-1], dtype=K.dtype, device=K.device)
+    diag_mean = K.diagonal(dim1=-2, dim2=-1).mean(-1).abs().detach()
+    applied = torch.zeros_like(diag_mean)
+    failed = info > 0
+    for jitter in _JITTERS:
+        # Each matrix keeps the smallest jitter that worked for it; refactorising
+        # the whole batch (rather than mixing in the failed factors) keeps
+        # garbage from failed factorisations out of the autograd graph.
+        applied = torch.where(failed, torch.full_like(applied, jitter), applied)
+        L, info = torch.linalg.cholesky_ex(K + (applied * diag_mean)[..., None, None] * eye)
+        failed = info > 0
+        if not bool(failed.any()):
+            return L
+    raise torch.linalg.LinAlgError(
+        f"Cholesky failed for {int(failed.sum())} of {failed.numel()} matrices of size "
+        f"{K.shape[-1]} even with a relative jitter of {_JITTERS[-1]:g} (NaN or inf entries?)"
+    )
+
+
+def _check_finite(name: str, value: Tensor) -> None:
+    """Raise ValueError naming the first NaN/inf entry, e.g. "train_Y[3] is nan"."""
+    bad = ~torch.isfinite(value)
+    if bool(bad.any()):
+        idx = tuple(int(i) for i in bad.nonzero()[0])
+        raise ValueError(f"{name}[{', '.join(map(str, idx))}] is {float(value[idx])}")
+
+
+def _validate_train_data(train_X: Tensor, train_Y: Tensor) -> Tuple[Tensor, Tensor]:
+    """Check shapes and values; return (`n x d` floating X, `n` Y in X's dtype)."""
+    if not isinstance(train_X, Tensor):
+        raise TypeError(f"train_X must be a torch.Tensor of shape n x d, got {type(train_X).__name__}")
+    if not isinstance(train_Y, Tensor):
+        raise TypeError(f"train_Y must be a torch.Tensor of shape n, got {type(train_Y).__name__}")
+    if train_X.dim() != 2 or train_X.shape[0] < 1 or train_X.shape[1] < 1:
+        raise ValueError(f"train_X must have shape n x d with n, d >= 1, got {tuple(train_X.shape)}")
+    n = train_X.shape[0]
+    if train_Y.dim() == 2 and train_Y.shape[1] == 1:
+        train_Y = train_Y.squeeze(-1)
+    if train_Y.shape != (n,):
+        raise ValueError(f"train_Y must have shape n = {n} (or n x 1), got {tuple(train_Y.shape)}")
+    if not train_X.is_floating_point():
+        train_X = train_X.to(torch.get_default_dtype())
+    train_Y = train_Y.to(dtype=train_X.dtype, device=train_X.device)
+    _check_finite("train_X", train_X)
+    _check_finite("train_Y", train_Y)
+    return train_X.detach(), train_Y.detach()
+
+
+class GP(nn.Module):
+    """Exact GP regression, batched over m lengthscale samples.
+
+    Prediction for sample i (paper eq. 1 on the standardised scale, latent f), with
+    cᵢ = kᵢ(X, x) and Cᵢ = kᵢ(X, X) unit-variance correlations:
+    μᵢ = cᵢᵀ (Cᵢ + σ² I)⁻¹ y,  σᵢ² = s (1 − cᵢᵀ (Cᵢ + σ² I)⁻¹ cᵢ).
+
+    Args:
+        train_X: `n x d` training inputs.
+        train_Y: `n` (or `n x 1`) training outputs.
+        noise: nugget σ² added to the diagonal of the unit-variance correlation
+            matrix (relative to the signal variance, as in BayesOpt).
+        kernel: a :class:`StationaryKernel` of dimension d (default
+            ``Matern52Kernel(d)``); converted in place to train_X's dtype/device.
+        outputscale: fixed signal variance s on the standardised scale.
+        lengthscale_prior: (loc, scale) of the Normal prior on each log-lengthscale,
+            or None for a flat prior.
+    """
+
+    def __init__(
+        self,
+        train_X: Tensor,
+        train_Y: Tensor,
+        noise: float = 1e-6,
+        kernel: Optional[StationaryKernel] = None,
+        outputscale: float = 1.0,
+        lengthscale_prior: Optional[Tuple[float, float]] = (0.0, 10.0),
+    ):
+        super().__init__()
+        train_X, train_Y = _validate_train_data(train_X, train_Y)
+        d = train_X.shape[-1]
+        if kernel is None:
+            kernel = Matern52Kernel(d)
+        if not isinstance(kernel, StationaryKernel):
+            raise TypeError(f"kernel must be a StationaryKernel, got {type(kernel).__name__}")
+        if kernel.dim != d:
+            raise ValueError(f"kernel has dim {kernel.dim} but train_X has d = {d} columns")
+        if not (math.isfinite(noise) and noise >= 0):
+            raise ValueError(f"noise must be finite and >= 0, got {noise!r}")
+        if not (math.isfinite(outputscale) and outputscale > 0):
+            raise ValueError(f"outputscale must be finite and > 0, got {outputscale!r}")
+        if lengthscale_prior is not None:
+            loc, scale = (float(v) for v in lengthscale_prior)
+            if not (math.isfinite(loc) and math.isfinite(scale) and scale > 0):
+                raise ValueError(f"lengthscale_prior must be (loc, scale > 0), got {lengthscale_prior!r}")
+            lengthscale_prior = (loc, scale)
+        self.kernel = kernel.to(dtype=train_X.dtype, device=train_X.device)
+        self.noise = float(noise)
+        self.outputscale = float(outputscale)
+        self.lengthscale_prior = lengthscale_prior
+        self.register_buffer("train_X", train_X)
+        self.register_buffer("train_Y", train_Y)
+        self._train_cache: Optional[SimpleNamespace] = None
+        self._pred_cache: Optional[SimpleNamespace] = None
+
+    @property
+    def dim(self) -> int:
+        """Input dimension d."""
+        return self.train_X.shape[-1]
+
+    @property
+    def num_samples(self) -> int:
+        """Number m of lengthscale samples (leading dimension of every output)."""
+        return self.kernel.num_samples
+
+    def set_train_data(self, train_X: Tensor, train_Y: Tensor) -> None:
+        """Replace the training data, keeping the hyperparameters (warm start).
+
+        Args:
+            train_X: `n x d` inputs (same d), cast to the model's dtype and device.
+            train_Y: `n` outputs.
+        """
+        train_X, train_Y = _validate_train_data(train_X, train_Y)
+        if train_X.shape[-1] != self.dim:
+            raise ValueError(f"train_X must have shape n x {self.dim}, got {tuple(train_X.shape)}")
+        self.train_X = train_X.to(self.train_X)
+        self.train_Y = train_Y.to(self.train_Y)
+
+    # ----------------------------------------------------------------- caches
+    def _train_state(self) -> SimpleNamespace:
+        """Standardisation and per-dimension squared distances of the current data.
+
+        Cached against a copy of the data and compared by value, so in-place edits,
+        ``set_train_data`` and ``.to()`` all invalidate it.
+        """
+        X, Y = self.train_X, self.train_Y
+        c = self._train_cache
+        if (
+            c is not None
+            and c.X.dtype == X.dtype
+            and c.X.device == X.device
+            and torch.equal(c.X, X)
+            and torch.equal(c.Y, Y)
+        ):
+            return c
+        with torch.no_grad():
+            n = Y.shape[0]
+            mean = Y.mean()
+            std = Y.std() if n > 1 else torch.ones((), dtype=Y.dtype, device=Y.device)
+            if not bool(std >= 1e-12):
+                std = torch.ones_like(std)
+            diff = X.T.unsqueeze(-1) - X.T.unsqueeze(-2)  # d x n x n
+            c = SimpleNamespace(
+                X=X.clone(),
+                Y=Y.clone(),
+                mean=mean,
+                std=std,
+                y=(Y - mean) / std,
+                sqdist=diff * diff,
+                by_dtype={},
+            )
+        self._train_cache = c
+        return c
+
+    def _data_in(self, dtype: torch.dtype) -> Tuple[Tensor, Tensor]:
+        """(`d x n x n` squared distances per dimension, `n` standardised y) in dtype."""
+        c = self._train_state()
+        if dtype not in c.by_dtype:
+            c.by_dtype[dtype] = (c.sqdist.to(dtype), c.y.to(dtype))
+        return c.by_dtype[dtype]
+
+    def _cholesky_of(self, log_lengthscale: Tensor, sqdist: Tensor) -> Tensor:
+        """`k x n x n` Cholesky factors of C + σ² I for `k x d` log-lengthscales."""
+        # r² = Σ_j D_j / ℓ_j², accumulated elementwise: a BLAS matmul here is far
+        # slower for these sizes once BLAS threads compete for the cores.
+        inv_sq = torch.exp(-2.0 * log_lengthscale)[:, :, None, None]  # k x d x 1 x 1
+        r2 = sqdist[0] * inv_sq[:, 0]
+        for j in range(1, sqdist.shape[0]):
+            r2 = torch.addcmul(r2, sqdist[j], inv_sq[:, j])
+        C = self.kernel.from_scaled_sqdist(r2)
+        if C.requires_grad:
+            # Out of place: the kernel's last op may have saved C for backward (exp does).
+            n = C.shape[-1]
+            C = C + self.noise * torch.eye(n, dtype=C.dtype, device=C.device)
+        else:
+            # The sampler's hot path: no identity matrix, no extra n x n pass.
+            C.diagonal(dim1=-2, dim2=-1).add_(self.noise)
+        return psd_cholesky(C)
+
+    def _pred_state(self) -> SimpleNamespace:
+        """Cholesky factors and K⁻¹y for the current lengthscales (cached by value)."""
+        train = self._train_state()
+        raw = self.kernel.raw_lengthscale.detach()
+        c = self._pred_cache
+        if (
+            c is not None
+            and c.train is train
+            and c.raw.dtype == raw.dtype
+            and c.raw.shape == raw.shape
+            and torch.equal(c.raw, raw)
+            and c.noise == self.noise
+            and c.outputscale == self.outputscale
+        ):
+            return c
+        with torch.no_grad():
+            sqdist, y = self._data_in(raw.dtype)
+            L = self._cholesky_of(raw, sqdist)
+            # Kernel matrix is s (C + σ² I); s cancels in the mean: μ = k*ᵀ (C + σ² I)⁻¹ y.
+            alpha = torch.cholesky_solve(y.expand(L.shape[0], -1).unsqueeze(-1), L).squeeze(-1)
+        c = SimpleNamespace(
+            train=train, raw=raw.clone(), noise=self.noise, outputscale=self.outputscale, L=L, alpha=alpha
+        )
+        self._pred_cache = c
+        return c
+
+    # ------------------------------------------------------------- prediction
+    def posterior(self, X: Tensor) -> Tuple[Tensor, Tensor]:
+        """Posterior mean and variance of the latent f for all m samples at once.
+
+        Gradients flow to X; the hyperparameters are treated as constants here
+        (use :meth:`log_marginal_likelihood` for hyperparameter gradients).
+
+        Args:
+            X: `... x d` query points (cast to the model's dtype).
+
+        Returns:
+            (mean, variance), each `m x ...`, in the original units of Y:
+            μ = mean(Y) + std(Y) μ_s and σ² = std(Y)² max(σ_s², 1e-12 s).
+        """
+        if not isinstance(X, Tensor):
+            raise TypeError(f"X must be a torch.Tensor of shape ... x {self.dim}, got {type(X).__name__}")
+        if X.dim() < 1 or X.shape[-1] != self.dim:
+            raise ValueError(f"X must have shape ... x {self.dim}, got {tuple(X.shape)}")
+        train = self._train_state()
+        state = self._pred_state()
+        X = X.to(dtype=self.train_X.dtype, device=self.train_X.device)
+        batch_shape = X.shape[:-1]
+        lengthscale = state.raw.exp()
+        Kxs = self.kernel.from_scaled_sqdist(
+            scaled_sqdist(X.reshape(-1, self.dim), self.train_X, lengthscale)
+        )  # m x N x n
+        mean = Kxs @ state.alpha.unsqueeze(-1)  # m x N x 1
+        v = torch.linalg.solve_triangular(state.L, Kxs.transpose(-1, -2), upper=False)  # m x n x N
+        var = self.outputscale * (1.0 - v.square().sum(-2))
+        var = var.clamp_min(1e-12 * self.outputscale)
+        m = state.L.shape[0]
+        mean = train.mean + train.std * mean.squeeze(-1)
+        var = train.std.square() * var
+        return mean.reshape((m,) + batch_shape), var.reshape((m,) + batch_shape)
+
+    # -------------------------------------------------------------- evidence
+    def log_marginal_likelihood_of(self, log_lengthscale: Tensor) -> Tensor:
+        """log N(y | 0, s (C + σ² I)) on the standardised scale, for k lengthscale vectors.
+
+        Pure function of its argument: the module's lengthscales are not touched.
+        Computed in the dtype of ``log_lengthscale`` (pass float64 for accuracy).
+
+        Args:
+            log_lengthscale: `k x d` log-lengthscales.
+
+        Returns:
+            `k` log marginal likelihoods (differentiable w.r.t. log_lengthscale).
+        """
+        if log_lengthscale.dim() != 2 or log_lengthscale.shape[-1] != self.dim:
+            raise ValueError(
+                f"log_lengthscale must have shape k x {self.dim}, got {tuple(log_lengthscale.shape)}"
+            )
+        sqdist, y = self._data_in(log_lengthscale.dtype)
+        n = y.shape[0]
+        L = self._cholesky_of(log_lengthscale, sqdist)
+        v = torch.linalg.solve_triangular(L, y.expand(L.shape[0], -1).unsqueeze(-1), upper=False)
+        quad = v.squeeze(-1).square().sum(-1) / self.outputscale
+        logdet = 2.0 * L.diagonal(dim1=-2, dim2=-1).log().sum(-1) + n * math.log(self.outputscale)
+        return -0.5 * (quad + logdet + n * _LOG_2PI)
+
+    def log_prior_of(self, log_lengthscale: Tensor) -> Tensor:
+        """Σ_j log N(θ_j | loc, scale²) for `k x d` log-lengthscales θ; returns `k` (0 if flat)."""
+        if self.lengthscale_prior is None:
+            return log_lengthscale.new_zeros(log_lengthscale.shape[:-1])
+        loc, scale = self.lengthscale_prior
+        z = (log_lengthscale - loc) / scale
+        return -0.5 * z.square().sum(-1) - log_lengthscale.shape[-1] * (math.log(scale) + 0.5 * _LOG_2PI)
+
+    def log_posterior_of(self, log_lengthscale: Tensor) -> Tensor:
+        """Unnormalised log posterior log p(y | θ) + log p(θ) for `k x d` θ; returns `k`."""
+        return self.log_marginal_likelihood_of(log_lengthscale) + self.log_prior_of(log_lengthscale)
+
+    def log_marginal_likelihood(self) -> Tensor:
+        """`m` log marginal likelihoods of the current lengthscale samples."""
+        return self.log_marginal_likelihood_of(self.kernel.raw_lengthscale)
+
+    def log_posterior(self) -> Tensor:
+        """`m` unnormalised log posteriors (likelihood + log-lengthscale prior) of the samples."""
+        return self.log_posterior_of(self.kernel.raw_lengthscale)

@@ -63,10 +63,7 @@ def _revolve(profile: Sequence[Tuple[float, float]], sections: int = _SECTIONS):
 
 def _finish(vertices: np.ndarray, faces: np.ndarray) -> trimesh.Trimesh:
     """Makes the mesh's winding consistent and outward, then checks it is a proper solid."""
-    mesh = trimesh.Trimesh(vertices, faces, process=True)
-    mesh.fix_normals()
-    _validate(mesh, "procedural mesh")
-    return mesh
+    return _solidify(trimesh.Trimesh(vertices, faces, process=True), "procedural mesh")
 
 
 def _bottle() -> trimesh.Trimesh:
@@ -141,6 +138,11 @@ def _mug() -> trimesh.Trimesh:
     return _finish(np.vstack([vertices] + new_vertices), faces)
 
 
+def _cross2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """z component of the cross product of 2-D vectors (..., 2)."""
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
 def _ear_clip(polygon: np.ndarray) -> np.ndarray:
     """Triangulates a simple counter-clockwise polygon (n x 2) by ear clipping -> (n - 2) x 3."""
     remaining = list(range(len(polygon)))
@@ -149,13 +151,11 @@ def _ear_clip(polygon: np.ndarray) -> np.ndarray:
         for k in range(len(remaining)):
             i, j, l = remaining[k - 1], remaining[k], remaining[(k + 1) % len(remaining)]
             p, q, r = polygon[i], polygon[j], polygon[l]
-            if np.cross(q - p, r - q) <= 0:  # reflex or flat corner: not an ear
+            if _cross2(q - p, r - q) <= 0:  # reflex or flat corner: not an ear
                 continue
-            others = [polygon[m] for m in remaining if m not in (i, j, l)]
-            inside = any(
-                np.cross(q - p, s - p) >= 0 and np.cross(r - q, s - q) >= 0 and np.cross(p - r, s - r) >= 0 for s in others
-            )
-            if not inside:
+            others = polygon[[m for m in remaining if m not in (i, j, l)]]
+            inside = (_cross2(q - p, others - p) >= 0) & (_cross2(r - q, others - q) >= 0) & (_cross2(p - r, others - r) >= 0)
+            if not inside.any():
                 triangles.append([i, j, l])
                 remaining.pop(k)
                 break
@@ -218,8 +218,12 @@ def make_object(name: str) -> trimesh.Trimesh:
     return _BUILDERS[name]()
 
 
-def _validate(mesh: trimesh.Trimesh, what: str) -> None:
-    """Raises ValueError unless the mesh is a non-degenerate, watertight solid."""
+def _solidify(mesh: trimesh.Trimesh, what: str) -> trimesh.Trimesh:
+    """Checks the mesh is a non-degenerate closed surface, orients it outward, checks volume.
+
+    Raises:
+        ValueError: Empty, fewer than 4 vertices, flat, not watertight, or zero volume.
+    """
     if len(mesh.faces) == 0:
         raise ValueError(f"{what} is empty (no faces)")
     if len(mesh.vertices) < 4:
@@ -230,8 +234,10 @@ def _validate(mesh: trimesh.Trimesh, what: str) -> None:
         raise ValueError(f"{what} is flat (its vertices span fewer than 3 dimensions)")
     if not mesh.is_watertight:
         raise ValueError(f"{what} is not watertight (open boundary or non-manifold edges)")
-    if not mesh.is_winding_consistent or mesh.volume <= 0:
-        raise ValueError(f"{what} has zero or negative volume (inconsistent winding)")
+    mesh.fix_normals()  # files often carry inverted or mixed windings; a closed surface can be repaired
+    if not mesh.is_winding_consistent or not mesh.volume > 0:
+        raise ValueError(f"{what} has zero volume or a winding that cannot be made consistent")
+    return mesh
 
 
 def load_mesh(path: str, scale: float = 1.0) -> trimesh.Trimesh:
@@ -261,10 +267,7 @@ def load_mesh(path: str, scale: float = 1.0) -> trimesh.Trimesh:
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise ValueError(f"mesh {path} is empty (no faces)")
     mesh.apply_scale(scale)
-    if mesh.is_watertight:
-        mesh.fix_normals()  # files often carry inverted or mixed windings; a closed surface can be repaired
-    _validate(mesh, f"mesh {path}")
-    return mesh
+    return _solidify(mesh, f"mesh {path}")
 
 
 @dataclass(frozen=True)

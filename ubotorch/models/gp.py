@@ -96,7 +96,8 @@ def _validate_train_data(train_X: Tensor, train_Y: Tensor) -> Tuple[Tensor, Tens
     train_Y = train_Y.to(dtype=train_X.dtype, device=train_X.device)
     _check_finite("train_X", train_X)
     _check_finite("train_Y", train_Y)
-    return train_X.detach(), train_Y.detach()
+    # Copies: the model must not alias (and later see edits to) the caller's tensors.
+    return train_X.detach().clone(), train_Y.detach().clone()
 
 
 class GP(nn.Module):

@@ -1,0 +1,103 @@
+"""Maximise an acquisition over a box: raw quasi-random candidates, best starts, batched L-BFGS-B.
+
+All restarts advance together: the objective handed to L-BFGS-B is the SUM of the acquisition over
+the restarts, so one forward (and one autograd backward) per step evaluates every start, and the
+gradient block of each start is its own acquisition gradient (the starts are independent).
+"""
+from __future__ import annotations
+
+from typing import Callable, Optional, Tuple
+
+import numpy as np
+import torch
+from scipy.optimize import minimize
+from torch import Tensor
+
+from .design import sobol
+
+__all__ = ["optimize_acquisition", "check_bounds"]
+
+
+def check_bounds(bounds: Tensor, name: str = "bounds") -> Tensor:
+    """Validate a 2 x d box (row 0 lower, row 1 upper) and return it as a float tensor."""
+    bounds = torch.as_tensor(bounds)
+    bounds = bounds if bounds.is_floating_point() else bounds.double()
+    if bounds.dim() != 2 or bounds.shape[0] != 2 or bounds.shape[1] < 1:
+        raise ValueError(f"{name} must have shape 2 x d (lower, upper), got {tuple(bounds.shape)}")
+    if not torch.isfinite(bounds).all():
+        raise ValueError(f"{name} must be finite, got {bounds.tolist()}")
+    if (bounds[0] >= bounds[1]).any():
+        bad = torch.nonzero(bounds[0] >= bounds[1]).flatten().tolist()
+        raise ValueError(f"{name} must have lower < upper in every dimension; violated in dimensions {bad}")
+    return bounds
+
+
+def optimize_acquisition(
+    acquisition: Callable[[Tensor], Tensor],
+    bounds: Tensor,
+    num_restarts: int = 10,
+    raw_samples: int = 512,
+    seed: Optional[int] = None,
+    max_iter: int = 200,
+) -> Tuple[Tensor, Tensor]:
+    """Maximise ``acquisition`` over the box ``bounds``.
+
+    Steps: evaluate ``raw_samples`` scrambled-Sobol points in one batched call, start from the
+    ``num_restarts`` best, run L-BFGS-B on all starts together with autograd gradients, and return
+    the best point found (never worse than the best raw sample). Bounds hold exactly.
+
+    Args:
+        acquisition: ``forward(X: b x 1 x d) -> b``, differentiable in X.
+        bounds: 2 x d box.
+        num_restarts: number of gradient-based starts.
+        raw_samples: number of initial quasi-random candidates.
+        seed: seed of the Sobol scrambling (None: random).
+        max_iter: L-BFGS-B iteration limit.
+
+    Returns:
+        (x: d, value: 0-d tensor) the maximiser and its acquisition value.
+    """
+    bounds = check_bounds(bounds)
+    if int(num_restarts) < 1 or int(raw_samples) < 1:
+        raise ValueError(f"num_restarts and raw_samples must be >= 1, got {num_restarts}, {raw_samples}")
+    dtype = bounds.dtype
+    lower, width = bounds[0], bounds[1] - bounds[0]
+    d = bounds.shape[1]
+
+    raw = lower + width * sobol(int(raw_samples), d, seed=seed, dtype=dtype)
+    with torch.no_grad():
+        raw_values = acquisition(raw.unsqueeze(-2))
+    if raw_values.shape != (raw.shape[0],):
+        raise ValueError(f"acquisition must map b x 1 x d to b, got output shape {tuple(raw_values.shape)}")
+    finite = torch.where(torch.isfinite(raw_values), raw_values, torch.full_like(raw_values, -float("inf")))
+    k = min(int(num_restarts), raw.shape[0])
+    starts = raw[finite.topk(k).indices]
+
+    def objective(flat: np.ndarray) -> Tuple[float, np.ndarray]:
+        X = torch.tensor(flat, dtype=dtype).reshape(k, 1, d).requires_grad_(True)
+        values = acquisition(X)
+        total = -values.sum()
+        (grad,) = torch.autograd.grad(total, X)
+        grad = torch.nan_to_num(grad, nan=0.0, posinf=0.0, neginf=0.0)
+        loss = total.item()
+        return (loss if np.isfinite(loss) else 1e300), grad.reshape(-1).double().numpy()
+
+    box = list(zip(lower.repeat(k).tolist(), bounds[1].repeat(k).tolist()))
+    solution = minimize(
+        objective,
+        starts.reshape(-1).double().numpy(),
+        jac=True,
+        method="L-BFGS-B",
+        bounds=box,
+        options={"maxiter": int(max_iter)},
+    )
+    candidates = torch.tensor(solution.x, dtype=dtype).reshape(k, d)
+    candidates = torch.max(torch.min(candidates, bounds[1]), bounds[0])
+    with torch.no_grad():
+        values = acquisition(candidates.unsqueeze(-2))
+    values = torch.where(torch.isfinite(values), values, torch.full_like(values, -float("inf")))
+    best = values.argmax()
+    if values[best] < finite.max():  # the line search of a joint problem can leave a start worse
+        index = finite.argmax()
+        return raw[index], finite[index]
+    return candidates[best], values[best]

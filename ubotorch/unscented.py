@@ -1,0 +1,217 @@
+"""Integration rules for Gaussian input noise: unscented transform, spherical cubature, Monte Carlo.
+
+Every rule approximates E[f(x + eps)], eps ~ N(0, Sigma), by a weighted sum over fixed offsets:
+E f(x + eps) ~= sum_i w_i f(x + o_i). The rules share one interface, so any acquisition or
+outcome can swap them:
+
+- ``sigma_points(X: ... x d) -> ... x P x d``  (P points per input),
+- ``weights: P``,
+- ``mean_and_variance(values: ... x P) -> (mean: ..., variance: ...)``.
+
+Offsets and weights are buffers, so ``.to(dtype, device)`` moves a rule with its model.
+"""
+from __future__ import annotations
+
+import math
+from typing import Optional, Tuple, Union
+
+import torch
+from torch import Tensor, nn
+
+__all__ = [
+    "IntegrationRule",
+    "UnscentedTransform",
+    "SphericalCubatureTransform",
+    "MonteCarloTransform",
+    "noise_cholesky",
+]
+
+StdLike = Union[float, Tensor, None]
+
+
+def noise_cholesky(dim: int, std: StdLike = None, covariance: Optional[Tensor] = None) -> Tensor:
+    """Lower Cholesky factor L of the input-noise covariance, Sigma = L L^T.
+
+    Exactly one of ``std`` (scalar: Sigma = std^2 I; d-vector: Sigma = diag(std^2)) and
+    ``covariance`` (d x d, symmetric positive definite) must be given. For a diagonal Sigma the
+    factor is the element-wise square root, as in the authors' code.
+
+    Args:
+        dim: input dimension d >= 1.
+        std: scalar or d standard deviations, all >= 0 and finite.
+        covariance: d x d covariance matrix.
+
+    Returns:
+        d x d lower-triangular factor (float64 unless ``covariance`` has another float dtype).
+    """
+    if not isinstance(dim, int) or dim < 1:
+        raise ValueError(f"dim must be a positive int, got {dim!r}")
+    if (std is None) == (covariance is None):
+        raise ValueError("give exactly one of std (scalar or d-vector) and covariance (d x d)")
+    if std is not None:
+        std_t = torch.as_tensor(std, dtype=torch.float64)
+        if std_t.dim() == 0:
+            std_t = std_t.expand(dim)
+        if std_t.shape != (dim,):
+            raise ValueError(f"std must be a scalar or have shape ({dim},), got {tuple(std_t.shape)}")
+        if not torch.isfinite(std_t).all() or (std_t < 0).any():
+            raise ValueError(f"std must be finite and >= 0, got {std_t.tolist()}")
+        return torch.diag(std_t)
+    cov = torch.as_tensor(covariance)
+    cov = cov if cov.is_floating_point() else cov.double()
+    if cov.shape != (dim, dim):
+        raise ValueError(f"covariance must have shape ({dim}, {dim}), got {tuple(cov.shape)}")
+    if not torch.isfinite(cov).all():
+        raise ValueError("covariance must be finite")
+    if not torch.allclose(cov, cov.transpose(-1, -2), atol=1e-12, rtol=1e-9):
+        raise ValueError("covariance must be symmetric")
+    factor, info = torch.linalg.cholesky_ex(cov)
+    if info.item() != 0:
+        raise ValueError("covariance must be positive definite (its Cholesky factorisation failed)")
+    return factor
+
+
+class IntegrationRule(nn.Module):
+    """A fixed weighted point set: E f(x + eps) ~= sum_i w_i f(x + o_i).
+
+    Subclasses fill the buffers ``offsets: P x d`` and ``weights: P``.
+    """
+
+    offsets: Tensor
+    weights: Tensor
+
+    def __init__(self, offsets: Tensor, weights: Tensor) -> None:
+        super().__init__()
+        self.register_buffer("offsets", offsets)
+        self.register_buffer("weights", weights)
+
+    @property
+    def dim(self) -> int:
+        """Input dimension d."""
+        return self.offsets.shape[-1]
+
+    @property
+    def num_points(self) -> int:
+        """Number of points P per input."""
+        return self.offsets.shape[0]
+
+    def sigma_points(self, X: Tensor) -> Tensor:
+        """Points at which to evaluate f.
+
+        Args:
+            X: ... x d inputs (the means of the input distributions).
+
+        Returns:
+            ... x P x d points x + o_i.
+        """
+        if X.shape[-1:] != (self.dim,):
+            raise ValueError(f"X must have shape ... x {self.dim}, got {tuple(X.shape)}")
+        return X.unsqueeze(-2) + self.offsets.to(X)
+
+    def mean_and_variance(self, values: Tensor) -> Tuple[Tensor, Tensor]:
+        """Transformed mean and variance of f from its values at the points.
+
+        mean = sum_i w_i v_i, variance = sum_i w_i (v_i - mean)^2 (may be slightly negative
+        when a weight is negative; callers taking a square root clamp it).
+
+        Args:
+            values: ... x P values f(x + o_i).
+
+        Returns:
+            (mean: ..., variance: ...).
+        """
+        if values.shape[-1:] != (self.num_points,):
+            raise ValueError(f"values must have shape ... x {self.num_points}, got {tuple(values.shape)}")
+        weights = self.weights.to(values)
+        mean = (values * weights).sum(-1)
+        variance = (weights * (values - mean.unsqueeze(-1)) ** 2).sum(-1)
+        return mean, variance
+
+    def extra_repr(self) -> str:
+        return f"dim={self.dim}, num_points={self.num_points}"
+
+
+class UnscentedTransform(IntegrationRule):
+    """Julier's unscented transform: 2d + 1 sigma points.
+
+    x^0 = x, x^{+-i} = x +- column i of sqrt((d + kappa) Sigma); w^0 = kappa / (d + kappa),
+    w^{+-i} = 1 / (2 (d + kappa)). Exact for the mean of any quadratic f. Point order:
+    [centre, +1 .. +d, -1 .. -d].
+
+    Args:
+        dim: input dimension d.
+        std: scalar or d-vector input-noise standard deviation (normalised units).
+        covariance: full d x d input-noise covariance (alternative to ``std``).
+        kappa: spread parameter; ``None`` means 3 - d (matches the Gaussian's fourth moment, the
+            authors' default). d + kappa must be > 0; kappa < 0 gives a negative centre weight.
+    """
+
+    def __init__(
+        self,
+        dim: int,
+        std: StdLike = None,
+        covariance: Optional[Tensor] = None,
+        kappa: Optional[float] = None,
+    ) -> None:
+        factor = noise_cholesky(dim, std, covariance)
+        kappa = 3.0 - dim if kappa is None else float(kappa)
+        if not math.isfinite(kappa) or dim + kappa <= 0:
+            raise ValueError(f"kappa must satisfy d + kappa > 0 (d = {dim}), got kappa = {kappa}")
+        spread = math.sqrt(dim + kappa) * factor.transpose(-1, -2)  # row i = column i of sqrt((d+k) Sigma)
+        offsets = torch.cat([torch.zeros(1, dim, dtype=factor.dtype), spread, -spread])
+        side = torch.full((2 * dim,), 1.0 / (2.0 * (dim + kappa)), dtype=factor.dtype)
+        weights = torch.cat([torch.tensor([kappa / (dim + kappa)], dtype=factor.dtype), side])
+        super().__init__(offsets, weights)
+        self.kappa = kappa
+
+
+class SphericalCubatureTransform(IntegrationRule):
+    """Third-degree spherical-radial cubature (Arasaratnam and Haykin 2009): 2d points.
+
+    x^{+-i} = x +- sqrt(d) * column i of chol(Sigma), all weights 1 / (2d). Exact for quadratics
+    like the UT, but with no centre point and no negative weight.
+
+    Args:
+        dim: input dimension d.
+        std: scalar or d-vector input-noise standard deviation.
+        covariance: full d x d input-noise covariance (alternative to ``std``).
+    """
+
+    def __init__(self, dim: int, std: StdLike = None, covariance: Optional[Tensor] = None) -> None:
+        factor = noise_cholesky(dim, std, covariance)
+        spread = math.sqrt(dim) * factor.transpose(-1, -2)
+        offsets = torch.cat([spread, -spread])
+        weights = torch.full((2 * dim,), 1.0 / (2 * dim), dtype=factor.dtype)
+        super().__init__(offsets, weights)
+
+
+class MonteCarloTransform(IntegrationRule):
+    """Plain Monte Carlo with a fixed, seeded set of N perturbations: o_j = L z_j, w_j = 1 / N.
+
+    The perturbations are drawn once, so the approximation is a deterministic, differentiable
+    function of x (the "sample average approximation" BoTorch's ``InputPerturbation`` uses).
+
+    Args:
+        dim: input dimension d.
+        std: scalar or d-vector input-noise standard deviation.
+        covariance: full d x d input-noise covariance (alternative to ``std``).
+        num_samples: N >= 1.
+        seed: seed of the perturbations.
+    """
+
+    def __init__(
+        self,
+        dim: int,
+        std: StdLike = None,
+        covariance: Optional[Tensor] = None,
+        num_samples: int = 128,
+        seed: int = 0,
+    ) -> None:
+        if int(num_samples) < 1:
+            raise ValueError(f"num_samples must be >= 1, got {num_samples}")
+        factor = noise_cholesky(dim, std, covariance)
+        generator = torch.Generator().manual_seed(int(seed))
+        normal = torch.randn(int(num_samples), dim, generator=generator, dtype=torch.float64).to(factor.dtype)
+        offsets = normal @ factor.transpose(-1, -2)
+        weights = torch.full((int(num_samples),), 1.0 / int(num_samples), dtype=factor.dtype)
+        super().__init__(offsets, weights)

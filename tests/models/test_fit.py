@@ -1,0 +1,86 @@
+"""fit_map: recovers a known lengthscale, never decreases the log posterior, stays in the box."""
+
+import math
+
+import pytest
+import torch
+
+from ubotorch.models import GP, LOG_LENGTHSCALE_BOUNDS, Matern52Kernel, fit_map
+
+DT = torch.float64
+
+
+def _gp_draw(n, lengthscale, seed):
+    """n points and one Matérn-5/2 GP sample path with the given ARD lengthscales."""
+    g = torch.Generator().manual_seed(seed)
+    lengthscale = torch.as_tensor(lengthscale, dtype=DT)
+    X = torch.rand(n, lengthscale.numel(), generator=g, dtype=DT)
+    K = Matern52Kernel(lengthscale.numel(), lengthscale=lengthscale).to(DT)(X, X)[0].detach()
+    L = torch.linalg.cholesky(K + 1e-8 * torch.eye(n, dtype=DT))
+    Y = L @ torch.randn(n, generator=g, dtype=DT)
+    return X, Y
+
+
+def test_recovers_lengthscale_1d():
+    X, Y = _gp_draw(60, [0.2], seed=0)
+    gp = GP(X, Y)
+    fit_map(gp, seed=0)
+    assert gp.num_samples == 1
+    assert 0.1 < gp.kernel.lengthscale.item() < 0.4
+
+
+def test_recovers_ard_lengthscales_2d():
+    X, Y = _gp_draw(80, [0.15, 1.0], seed=1)
+    gp = GP(X, Y)
+    fit_map(gp, seed=0)
+    ls = gp.kernel.lengthscale[0].detach()
+    assert 0.075 < ls[0] < 0.3
+    assert ls[1] > 0.5  # the flat direction gets the long lengthscale
+
+
+def test_improves_log_posterior_from_bad_start_and_sets_m_to_1():
+    X, Y = _gp_draw(30, [0.2], seed=2)
+    gp = GP(X, Y, kernel=Matern52Kernel(1, lengthscale=torch.tensor([[5.0], [20.0], [0.002]])))
+    start = gp.log_posterior().max().item()
+    fit_map(gp, num_restarts=1, seed=0)
+    assert gp.num_samples == 1
+    assert gp.log_posterior().item() > start + 1.0
+
+
+def test_warm_start_is_kept_when_already_optimal():
+    X, Y = _gp_draw(30, [0.3], seed=3)
+    gp = GP(X, Y)
+    fit_map(gp, seed=0)
+    best = gp.log_posterior().item()
+    fit_map(gp, num_restarts=2, seed=1)
+    assert gp.log_posterior().item() >= best - 1e-9
+
+
+def test_box_constraint_and_seed_reproducibility():
+    # White noise: every lengthscale below the point spacing fits equally well,
+    # and the warm start lies far outside the box; the result must be in it.
+    X = torch.linspace(0, 1, 10, dtype=DT).unsqueeze(-1)
+    Y = torch.randn(10, generator=torch.Generator().manual_seed(0), dtype=DT)
+    gp = GP(X, Y, lengthscale_prior=None, kernel=Matern52Kernel(1, lengthscale=1e4))
+    fit_map(gp, seed=0)
+    lo, hi = LOG_LENGTHSCALE_BOUNDS
+    assert math.exp(lo) * (1 - 1e-9) <= gp.kernel.lengthscale.item() < 0.05
+    a = fit_map(GP(*_gp_draw(20, [0.2], seed=4)), seed=7).kernel.lengthscale
+    b = fit_map(GP(*_gp_draw(20, [0.2], seed=4)), seed=7).kernel.lengthscale
+    assert torch.equal(a, b)
+
+
+def test_float32_model_is_fitted():
+    X, Y = _gp_draw(40, [0.2], seed=5)
+    gp = GP(X, Y).to(torch.float32)
+    fit_map(gp, seed=0)
+    assert gp.kernel.raw_lengthscale.dtype == torch.float32
+    assert 0.1 < gp.kernel.lengthscale.item() < 0.4
+
+
+def test_bad_arguments():
+    gp = GP(*_gp_draw(5, [0.2], seed=6))
+    with pytest.raises(ValueError, match="num_restarts"):
+        fit_map(gp, num_restarts=0)
+    with pytest.raises(ValueError, match="max_iter"):
+        fit_map(gp, max_iter=0)

@@ -52,7 +52,8 @@ def test_runs_are_paired_and_complete(results):
 def test_reinvocation_skips_finished_runs(results):
     files = sorted((results / "runs").iterdir())
     before = {p: p.stat().st_mtime_ns for p in files}
-    assert cli_main(["reproduce", "synthetic", "--function", "all", "--workers", "1", "--out", str(results), *SMOKE, "--no-report"]) == 0
+    command = ["reproduce", "synthetic", "--function", "all", "--workers", "1", "--out", str(results), *SMOKE]
+    assert cli_main([*command, "--no-report"]) == 0
     assert {p: p.stat().st_mtime_ns for p in sorted((results / "runs").iterdir())} == before
     sessions = json.loads((results / "experiment.json").read_text())["sessions"]
     assert sessions[-1]["skipped"] == 8 and sessions[-1]["done"] == 0

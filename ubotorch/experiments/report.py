@@ -139,7 +139,8 @@ def summarize(out_dir: Union[str, Path]) -> Dict[str, Any]:
     p_values: Dict[str, Dict[str, float]] = {}
     tests: Dict[str, Dict[str, Any]] = {}
     runs = load_runs(out_dir)
-    order = [p for p in experiment.get("problems", {}) if p in runs] + sorted(set(runs) - set(experiment.get("problems", {})))
+    known = experiment.get("problems", {})  # the order the problems were run in
+    order = [p for p in known if p in runs] + sorted(set(runs) - set(known))
     for problem in order:
         methods = runs[problem]
         iterations = _common_iterations(methods)
@@ -217,7 +218,8 @@ def write_table(summary: Dict[str, Any], path: Union[str, Path], labels: Optiona
     ]
     known = [p for p in problems if p in PAPER_TABLE1]
     if known:
-        lines += ["", "The paper's Table 1 (BO / UBO), for comparison:", "", "| | mean | worst | std |", "|---|---|---|---|"]
+        lines += ["", "The paper's Table 1 (BO / UBO), for comparison:", ""]
+        lines += ["| | mean | worst | std |", "|---|---|---|---|"]
         for problem in known:
             cells = [f"{bo:.3f} / {ubo:.3f}" for bo, ubo in (PAPER_TABLE1[problem][f] for f in FIGURES)]
             lines.append(f"| {labels.get(problem, problem)} | " + " | ".join(cells) + " |")
@@ -318,7 +320,8 @@ def figure_functions(out: Union[str, Path]) -> Path:
     left.plot(x.squeeze(-1), expected, color="C2", lw=1, ls="--", label=f"E f(x + ε), σx = {std}")
     for point, color, name in ((narrow, "C0", "narrow"), (safe, "C3", "safe")):
         sigma = UnscentedTransform(1, std=std).sigma_points(point).squeeze(0)
-        left.plot(sigma[:, 0], rkhs.evaluate_true(sigma), "o", color=color, ms=5, label=f"{name} optimum x = {point.item():.3f}, sigma points")
+        label = f"{name} optimum x = {point.item():.3f}, sigma points"
+        left.plot(sigma[:, 0], rkhs.evaluate_true(sigma), "o", color=color, ms=5, label=label)
     left.set_title("RKHS")
     left.set_xlabel("x")
     left.legend(fontsize=8, loc="lower left")
@@ -333,7 +336,8 @@ def figure_functions(out: Union[str, Path]) -> Path:
     for values_, color, name in ((values, "C0", "narrow"), (expected, "C3", "safe")):
         point = grid.reshape(-1, 2)[values_.argmax()]
         sigma = UnscentedTransform(2, std=std).sigma_points(point).squeeze(0)
-        right.plot(sigma[:, 0], sigma[:, 1], "o", color=color, ms=5, mec="w", label=f"{name} optimum ({point[0]:.2f}, {point[1]:.2f}), sigma points")
+        label = f"{name} optimum ({point[0]:.2f}, {point[1]:.2f}), sigma points"
+        right.plot(sigma[:, 0], sigma[:, 1], "o", color=color, ms=5, mec="w", label=label)
         right.plot(*point, "*", color=color, ms=14, mec="w")
     right.set_title(f"G-Mix (white: E f(u + ε), σx = {std})")
     right.set_xlabel("u1")

@@ -41,16 +41,8 @@ from tqdm.auto import tqdm
 from ubotorch.evaluation import robustness
 
 __all__ = [
-    "METHODS",
-    "Problem",
-    "RunSpec",
-    "derive_seed",
-    "load_problem",
-    "read_jsonl",
-    "run_one",
-    "run_all",
-    "run_files",
-    "update_experiment",
+    "METHODS", "Problem", "RunSpec", "derive_seed", "load_problem", "read_jsonl", "run_files", "run_one",
+    "run_all", "update_experiment",
 ]
 
 logger = logging.getLogger(__name__)
@@ -142,13 +134,8 @@ class RunSpec:
         return self.n_init + self.n_iter
 
     def to_dict(self) -> Dict[str, Any]:
-        """JSON-serialisable form (the run file's first line)."""
+        """JSON-serialisable form (the run file's first line); ``RunSpec(**d)`` inverts it."""
         return dataclasses.asdict(self)
-
-    @classmethod
-    def from_dict(cls, data: Dict[str, Any]) -> "RunSpec":
-        """Inverse of :meth:`to_dict`."""
-        return cls(**data)
 
 
 def derive_seed(*parts: Any) -> int:
@@ -331,13 +318,17 @@ def _run_safely(spec: RunSpec, out_dir: str, progress: Optional[Callable[[int], 
     try:
         return run_one(spec, out_dir, progress)
     except Exception as error:  # noqa: BLE001 - any failure of one run is reported, not raised
-        run_path, _ = run_files(out_dir, spec)
-        message = f"{type(error).__name__}: {error}"
+        outcome = _failure(error)
         try:
-            _append(run_path, {"type": "error", "message": message, "traceback": traceback.format_exc()})
+            record = {"type": "error", "message": outcome["error"], "traceback": traceback.format_exc()}
+            _append(run_files(out_dir, spec)[0], record)
         except OSError:
             logger.exception("could not record the failure of %s", spec.stem)
-        return {"type": "error", "status": "failed", "error": message}
+        return outcome
+
+
+def _failure(error: BaseException) -> Dict[str, Any]:
+    return {"status": "failed", "error": f"{type(error).__name__}: {error}"}
 
 
 _PROGRESS_QUEUE = None
@@ -358,7 +349,7 @@ def _ray_task(spec_dict: Dict[str, Any], files: Dict[str, bytes]) -> Tuple[Dict[
     # Ray nodes need not share the driver's disk: ship the run's files in, run in a scratch
     # folder, ship them back for the driver to save.
     torch.set_num_threads(1)
-    spec = RunSpec.from_dict(spec_dict)
+    spec = RunSpec(**spec_dict)
     with tempfile.TemporaryDirectory() as scratch:
         runs = Path(scratch) / "runs"
         runs.mkdir()
@@ -368,7 +359,9 @@ def _ray_task(spec_dict: Dict[str, Any], files: Dict[str, bytes]) -> Tuple[Dict[
         return outcome, {p.name: p.read_bytes() for p in runs.iterdir()}
 
 
-def update_experiment(out_dir: Union[str, Path], problems: Dict[str, str], session: Optional[Dict[str, Any]] = None) -> None:
+def update_experiment(
+    out_dir: Union[str, Path], problems: Dict[str, str], session: Optional[Dict[str, Any]] = None
+) -> None:
     """Record problems (name -> label, in order) and a finished session in ``experiment.json``."""
     path = Path(out_dir) / "experiment.json"
     data = json.loads(path.read_text()) if path.exists() else {"problems": {}, "sessions": []}
@@ -401,7 +394,10 @@ def _run_pool(specs, out_dir, workers, on_outcome, advance) -> None:
             except queue_module.Empty:
                 return
 
-    with futures.ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker, initargs=(progress_queue,)) as pool:
+    pool = futures.ProcessPoolExecutor(
+        workers, mp_context=context, initializer=_init_worker, initargs=(progress_queue,)
+    )
+    with pool:
         pending = {pool.submit(_pool_task, spec, str(out_dir)): spec for spec in specs}
         while pending:
             finished, _ = futures.wait(pending, timeout=0.25, return_when=futures.FIRST_COMPLETED)
@@ -411,7 +407,7 @@ def _run_pool(specs, out_dir, workers, on_outcome, advance) -> None:
                 try:
                     outcome = future.result()
                 except Exception as error:  # a worker died (e.g. a crash in native code)
-                    outcome = {"type": "error", "status": "failed", "error": f"{type(error).__name__}: {error}"}
+                    outcome = _failure(error)
                 on_outcome(spec, outcome)
     drain()
 
@@ -438,7 +434,7 @@ def _run_ray(specs, out_dir, workers, ray_address, on_outcome) -> None:
         try:
             outcome, files = ray.get(finished[0])
         except Exception as error:  # the task or its node died
-            outcome, files = {"type": "error", "status": "failed", "error": f"{type(error).__name__}: {error}"}, {}
+            outcome, files = _failure(error), {}
         runs = Path(out_dir) / "runs"
         for name, data in files.items():
             tmp = runs / f"{name}.tmp"
@@ -479,7 +475,8 @@ def run_all(
     outcomes: Dict[str, Dict[str, Any]] = {}
     started = time.time()
     run_bar = tqdm(total=len(specs), desc="runs", unit="run", disable=not progress, position=0)
-    eval_bar = tqdm(total=sum(s.evaluations for s in specs), desc="evaluations", unit="eval", disable=not progress, position=1)
+    total = sum(s.evaluations for s in specs)
+    eval_bar = tqdm(total=total, desc="evaluations", unit="eval", disable=not progress, position=1)
 
     def on_outcome(spec: RunSpec, outcome: Dict[str, Any]) -> None:
         outcomes[spec.stem] = outcome
@@ -488,10 +485,8 @@ def run_all(
             message = f"{spec.stem} failed: {outcome.get('error')}"
             logger.error(message)
             tqdm.write(message)
-        elif outcome["status"] == "skipped" and ray_address is not None:
-            eval_bar.update(spec.evaluations)
-        elif ray_address is not None:
-            eval_bar.update(outcome.get("evaluations", 0))
+        elif ray_address is not None:  # local runs report every evaluation as it happens
+            eval_bar.update(outcome["evaluations"])
 
     try:
         if ray_address is not None:

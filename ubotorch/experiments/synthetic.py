@@ -110,6 +110,6 @@ def main(args: argparse.Namespace) -> int:
 
 
 if __name__ == "__main__":
-    _parser = argparse.ArgumentParser(prog="python -m ubotorch.experiments.synthetic", description=__doc__.splitlines()[0])
+    _parser = argparse.ArgumentParser(prog="python -m ubotorch.experiments.synthetic", description=__doc__.split("\n")[0])
     configure_parser(_parser)
     sys.exit(main(_parser.parse_args()))

@@ -2,6 +2,7 @@
 
 from simulators.objects import Facet, OBJECT_NAMES, OrientedBoundingBox, load_mesh, make_object
 from simulators.quality import (
+    METRICS,
     GraspQuality,
     ObjectWrenchSpace,
     contact_wrenches,
@@ -18,6 +19,7 @@ __all__ = [
     "OrientedBoundingBox",
     "load_mesh",
     "make_object",
+    "METRICS",
     "GraspQuality",
     "ObjectWrenchSpace",
     "contact_wrenches",

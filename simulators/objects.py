@@ -147,11 +147,14 @@ def _ear_clip(polygon: np.ndarray) -> np.ndarray:
     """Triangulates a simple counter-clockwise polygon (n x 2) by ear clipping -> (n - 2) x 3."""
     remaining = list(range(len(polygon)))
     triangles = []
+    # Corners of (nearly) collinear subdivision points must not count as ears: rounding makes
+    # their cross product a tiny positive number and the "ear" a zero-area sliver.
+    flat = 1e-9 * np.ptp(polygon, axis=0).max() ** 2
     while len(remaining) > 3:
         for k in range(len(remaining)):
             i, j, l = remaining[k - 1], remaining[k], remaining[(k + 1) % len(remaining)]
             p, q, r = polygon[i], polygon[j], polygon[l]
-            if _cross2(q - p, r - q) <= 0:  # reflex or flat corner: not an ear
+            if _cross2(q - p, r - q) <= flat:  # reflex or flat corner: not an ear
                 continue
             others = polygon[[m for m in remaining if m not in (i, j, l)]]
             inside = (_cross2(q - p, others - p) >= 0) & (_cross2(r - q, others - q) >= 0) & (_cross2(p - r, others - r) >= 0)
@@ -270,7 +273,15 @@ def load_mesh(path: str, scale: float = 1.0) -> trimesh.Trimesh:
     return _solidify(mesh, f"mesh {path}")
 
 
-@dataclass(frozen=True)
+def _freeze(instance: object, names: Sequence[str]) -> None:
+    """Stores read-only float64 copies of array fields, so a shared box cannot be edited."""
+    for name in names:
+        array = np.array(getattr(instance, name), dtype=np.float64)
+        array.setflags(write=False)
+        object.__setattr__(instance, name, array)
+
+
+@dataclass(frozen=True, eq=False)  # array fields: identity, not elementwise, equality
 class Facet:
     """One face of an oriented bounding box.
 
@@ -290,8 +301,11 @@ class Facet:
     half_u: float
     half_v: float
 
+    def __post_init__(self) -> None:
+        _freeze(self, ("center", "normal", "u_axis", "v_axis"))
 
-@dataclass(frozen=True)
+
+@dataclass(frozen=True, eq=False)  # array fields: identity, not elementwise, equality
 class OrientedBoundingBox:
     """Oriented bounding box from PCA of the mesh vertices (as Simox places the hand).
 
@@ -313,6 +327,9 @@ class OrientedBoundingBox:
     half_extents: np.ndarray
     vertex_mean: np.ndarray
     aabb_max_extent: float
+
+    def __post_init__(self) -> None:
+        _freeze(self, ("center", "axes", "half_extents", "vertex_mean"))
 
     @classmethod
     def from_mesh(cls, mesh: trimesh.Trimesh) -> "OrientedBoundingBox":

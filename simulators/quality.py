@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import hashlib
 from dataclasses import dataclass
-from typing import Any, Dict, Optional, Tuple, Union
+from typing import Any, Dict, Optional, Tuple
 
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
@@ -60,8 +60,8 @@ class GraspQuality:
         epsilon: Raw (unnormalised) epsilon of the grasp wrench hull.
         volume: Raw 6-D volume of the grasp wrench hull (0 if degenerate).
         force_closure: Whether the origin lies strictly inside the grasp wrench hull.
-        volume_ratio: ``volume / volume_OWS`` when an object wrench space of the same metric
-            is known, else NaN.
+        volume_ratio: ``volume / volume_OWS`` for ``"simox"``; NaN for ``"ferrari-canny"``,
+            whose OWS (a different cone and torque scale) is not built.
     """
 
     quality: float
@@ -271,7 +271,7 @@ def _simox_metrics(wrenches: np.ndarray) -> Tuple[float, float, bool]:
     return max(epsilon, 0.0), float(hull.volume), closure
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # array fields: identity, not elementwise, equality
 class ObjectWrenchSpace:
     """Per-object constants of both metrics, plus the Simox object wrench space (OWS).
 
@@ -290,6 +290,13 @@ class ObjectWrenchSpace:
     volume: float
     center_of_mass: np.ndarray
     fc_torque_scale: float
+
+    def __post_init__(self) -> None:
+        # Instances are shared through the cache: freeze the arrays so no caller edits them.
+        for name in ("center", "center_of_mass"):
+            array = np.array(getattr(self, name), dtype=np.float64)
+            array.setflags(write=False)
+            object.__setattr__(self, name, array)
 
     @classmethod
     def from_mesh(cls, mesh: Any, num_faces: int = 300, seed: int = 0, num_edges: int = 8) -> "ObjectWrenchSpace":
@@ -310,17 +317,19 @@ class ObjectWrenchSpace:
         if int(num_faces) != num_faces or num_faces < 2:
             raise ValueError(f"num_faces must be an integer >= 2, got {num_faces}")
         vertices = np.asarray(mesh.vertices, dtype=np.float64)
-        faces = np.asarray(mesh.faces)
+        normals = np.asarray(mesh.face_normals, dtype=np.float64)
+        # Zero-area faces have no normal (trimesh reports 0): they cannot host a contact.
+        usable = np.flatnonzero(np.linalg.norm(normals, axis=1) > 0.5)
+        faces = np.asarray(mesh.faces)[usable]
         if len(faces) == 0:
-            raise ValueError("mesh has no faces")
+            raise ValueError("mesh has no faces with a non-zero area")
         center = vertices.mean(axis=0)
         extent = float((vertices.max(axis=0) - vertices.min(axis=0)).max())
         torque_scale = 2.0 / extent
         rng = np.random.default_rng(seed)
         chosen = rng.choice(len(faces), size=int(num_faces), replace=len(faces) < num_faces)
         points = vertices[faces[chosen]].mean(axis=1)
-        normals = np.asarray(mesh.face_normals, dtype=np.float64)[chosen]
-        wrenches = contact_wrenches(points, normals, center, torque_scale, _SIMOX_CONE_MU, num_edges)
+        wrenches = contact_wrenches(points, normals[usable[chosen]], center, torque_scale, _SIMOX_CONE_MU, num_edges)
         epsilon, volume, _ = _simox_metrics(wrenches)
         com, fc_torque_scale = _ferrari_canny_constants(mesh)
         return cls(center, torque_scale, epsilon, volume, com, fc_torque_scale)

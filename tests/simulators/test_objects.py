@@ -26,6 +26,7 @@ def test_procedural_objects_are_single_watertight_solids(named_mesh):
     assert mesh.is_watertight and mesh.is_winding_consistent and mesh.is_volume, name
     assert mesh.body_count == 1
     assert mesh.volume > 0
+    assert mesh.area_faces.min() > 1e-8  # no sliver triangles (they have no normal)
     np.testing.assert_allclose(mesh.extents, TARGETS[name], rtol=0.15)
 
 

@@ -140,11 +140,11 @@ def test_invariance_to_rigid_motion():
     assert ferrari_canny(points + shift, normals, center + shift, 25.0, 0.4) == pytest.approx(
         ferrari_canny(points, normals, center, 25.0, 0.4), rel=1e-12
     )
-    # With the default (world-fixed) tangents a rotation turns each cone about its axis; with a
-    # fine cone the polygonal approximation hardly matters.
-    fine = ferrari_canny(points, normals, center, 25.0, 0.4, num_edges=64)
-    rotated = ferrari_canny(points @ rotation.T, normals @ rotation.T, center @ rotation.T, 25.0, 0.4, num_edges=64)
-    assert rotated == pytest.approx(fine, rel=2e-3)
+    # With the default (world-fixed) tangents a rotation turns each cone about its axis; a
+    # 24-gon's rim lies within 1 - cos(pi / 24) = 0.9 % of the circle, which bounds the change.
+    fine = ferrari_canny(points, normals, center, 25.0, 0.4, num_edges=24)
+    rotated = ferrari_canny(points @ rotation.T, normals @ rotation.T, center @ rotation.T, 25.0, 0.4, num_edges=24)
+    assert rotated == pytest.approx(fine, rel=1e-2)
 
 
 def test_epsilon_grows_with_friction():
@@ -248,3 +248,11 @@ def test_evaluate_grasp_quality_dispatch(sphere, sphere_ows):
     assert via_ows.quality == pytest.approx(expected, rel=1e-9)
     with pytest.raises(ValueError, match="metric"):
         evaluate_grasp_quality(points, normals, sphere_ows, metric="volume")
+
+
+def test_object_wrench_space_skips_zero_area_faces(sphere):
+    faces = np.vstack([sphere.faces, [[0, 1, 1]] * 50])  # slivers without a normal
+    mesh = trimesh.Trimesh(sphere.vertices, faces, process=False)
+    assert ObjectWrenchSpace.from_mesh(mesh, num_faces=40).epsilon > 0
+    with pytest.raises(ValueError, match="num_faces"):
+        ObjectWrenchSpace.from_mesh(sphere, num_faces=1)

@@ -141,7 +141,7 @@ def test_invariance_to_rigid_motion():
         ferrari_canny(points, normals, center, 25.0, 0.4), rel=1e-12
     )
     # With the default (world-fixed) tangents a rotation turns each cone about its axis; a
-    # 24-gon's rim lies within 1 - cos(pi / 24) = 0.9 % of the circle, which bounds the change.
+    # 24-gon rim departs from the circle by 1 - cos(pi / 24) = 0.9 %, about the size of the change.
     fine = ferrari_canny(points, normals, center, 25.0, 0.4, num_edges=24)
     rotated = ferrari_canny(points @ rotation.T, normals @ rotation.T, center @ rotation.T, 25.0, 0.4, num_edges=24)
     assert rotated == pytest.approx(fine, rel=1e-2)

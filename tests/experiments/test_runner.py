@@ -6,9 +6,11 @@ import signal
 import subprocess
 import sys
 import time
+import types
 from pathlib import Path
 
 import pytest
+import torch
 
 from ubotorch.cli import main as cli_main
 from ubotorch.experiments.runner import RunSpec, derive_seed, read_jsonl, run_all, run_one
@@ -110,6 +112,47 @@ def test_ray_missing_says_what_to_install(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # makes `import ray` fail
     with pytest.raises(ImportError, match=r"ubotorch\[ray\]"):
         run_all([_spec()], tmp_path, ray_address="local", progress=False)
+
+
+class _Ref:
+    def __init__(self, value):
+        self.value = value
+
+
+class _InlineRay:
+    """Stand-in for the ``ray`` module that runs each task at ``.remote()`` (Ray is optional)."""
+
+    def __init__(self):
+        self.initialised_with = None
+
+    def is_initialized(self):
+        return self.initialised_with is not None
+
+    def init(self, **kwargs):
+        self.initialised_with = kwargs
+
+    def remote(self, **_options):
+        return lambda function: types.SimpleNamespace(remote=lambda *args: _Ref(function(*args)))
+
+    def wait(self, refs, num_returns):
+        return refs[:num_returns], refs[num_returns:]
+
+    def get(self, ref):
+        return ref.value
+
+
+def test_ray_path_ships_files_both_ways(tmp_path, monkeypatch):
+    fake = _InlineRay()
+    monkeypatch.setitem(sys.modules, "ray", fake)
+    # The task sets one thread for its (normally separate) worker process; undo that here.
+    monkeypatch.setattr(torch, "set_num_threads", lambda n: None)
+    outcomes = run_all([_spec()], tmp_path, workers=2, ray_address="local", progress=False)
+    assert fake.initialised_with == {"num_cpus": 2}
+    assert outcomes[0]["status"] == "done" and outcomes[0]["evaluations"] == 2
+    assert read_jsonl(tmp_path / "runs" / "rkhs-bo-000.jsonl")[-1]["type"] == "done"
+    assert len(read_jsonl(tmp_path / "runs" / "rkhs-bo-000.loop.jsonl")) == 3  # config + 2 evaluations
+    assert run_all([_spec()], tmp_path, ray_address="auto", progress=False)[0]["status"] == "skipped"
+    assert fake.initialised_with == {"num_cpus": 2}  # an initialised Ray is used as it is
 
 
 def test_ray_backend(tmp_path):

@@ -110,6 +110,8 @@ def main(args: argparse.Namespace) -> int:
 
 
 if __name__ == "__main__":
-    _parser = argparse.ArgumentParser(prog="python -m ubotorch.experiments.synthetic", description=__doc__.split("\n")[0])
+    _parser = argparse.ArgumentParser(
+        prog="python -m ubotorch.experiments.synthetic", description="Reproduce the RKHS / G-Mix results (BO vs UBO)."
+    )
     configure_parser(_parser)
     sys.exit(main(_parser.parse_args()))

@@ -206,3 +206,20 @@ def test_psd_cholesky_jitter_and_failure():
     torch.testing.assert_close(L @ L.transpose(-1, -2), K, atol=1e-6, rtol=0)
     with pytest.raises(torch.linalg.LinAlgError, match="jitter"):
         psd_cholesky(torch.full((3, 3), float("nan"), dtype=DT))
+
+
+@pytest.mark.parametrize("kernel_cls", [Matern52Kernel, RBFKernel])
+def test_no_grad_lapack_path_equals_autograd_path(kernel_cls):
+    # Without autograd the evidence goes through NumPy/LAPACK; both must agree.
+    X, Y = _data(n=25)
+    gp = GP(X, Y, noise=1e-4, kernel=kernel_cls(2), outputscale=1.3)
+    theta = torch.tensor([[-1.5, -0.5], [0.0, -1.0], [-2.0, -2.0]], dtype=DT)
+    with torch.no_grad():
+        fast = gp.log_posterior_of(theta)
+    slow = gp.log_posterior_of(theta.clone().requires_grad_(True))
+    torch.testing.assert_close(fast, slow.detach(), rtol=1e-9, atol=1e-9)
+    # A duplicate-heavy, nugget-free design needs jitter on both paths.
+    dup = GP(torch.zeros(4, 2, dtype=DT), torch.arange(4.0, dtype=DT), noise=0.0, kernel=kernel_cls(2))
+    with torch.no_grad():
+        fast = dup.log_posterior_of(theta)
+    torch.testing.assert_close(fast, dup.log_posterior_of(theta.clone().requires_grad_(True)).detach())

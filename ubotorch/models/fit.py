@@ -73,7 +73,7 @@ def fit_map(gp: GP, num_restarts: int = 3, max_iter: int = 100, seed: Optional[i
         u = _from_box(start).unsqueeze(0).requires_grad_(True)
         optimizer = torch.optim.LBFGS(
             [u], lr=1.0, max_iter=int(max_iter), line_search_fn="strong_wolfe",
-            tolerance_grad=1e-9, tolerance_change=1e-12,
+            tolerance_grad=1e-6, tolerance_change=1e-10,
         )
 
         def closure() -> Tensor:

@@ -17,7 +17,9 @@ import math
 from types import SimpleNamespace
 from typing import Optional, Tuple
 
+import numpy as np
 import torch
+from scipy.linalg import get_lapack_funcs
 from torch import Tensor, nn
 
 from .kernels import Matern52Kernel, StationaryKernel, scaled_sqdist
@@ -68,6 +70,41 @@ def psd_cholesky(K: Tensor) -> Tensor:
         f"Cholesky failed for {int(failed.sum())} of {failed.numel()} matrices of size "
         f"{K.shape[-1]} even with a relative jitter of {_JITTERS[-1]:g} (NaN or inf entries?)"
     )
+
+
+def _quad_and_half_logdet_lapack(K: np.ndarray, y: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """(yᵀ K⁻¹ y, ½ log det K) for `k x n x n` matrices via LAPACK potrf/trtrs (SciPy).
+
+    Same jitter ladder as :func:`psd_cholesky`, one matrix at a time.
+
+    Args:
+        K: `k x n x n` symmetric positive definite matrices (float32 or float64).
+        y: `n` vector of the same dtype.
+
+    Returns:
+        Two `k` arrays.
+    """
+    potrf, trtrs = get_lapack_funcs(("potrf", "trtrs"), (K,))
+    n = K.shape[-1]
+    quad, half_logdet = np.empty(K.shape[0]), np.empty(K.shape[0])
+    for i, K_i in enumerate(K):
+        # K_i is symmetric, so its transpose is the same matrix in Fortran order (no copy).
+        L, info = potrf(K_i.T, lower=1, clean=0)
+        if info > 0:
+            scale = abs(float(np.trace(K_i))) / n
+            for jitter in _JITTERS:
+                L, info = potrf((K_i + jitter * scale * np.eye(n, dtype=K_i.dtype)).T, lower=1, clean=0)
+                if info == 0:
+                    break
+            else:
+                raise torch.linalg.LinAlgError(
+                    f"Cholesky failed for a matrix of size {n} even with a relative "
+                    f"jitter of {_JITTERS[-1]:g} (NaN or inf entries?)"
+                )
+        v, _ = trtrs(L, y, lower=1)
+        quad[i] = v @ v
+        half_logdet[i] = np.log(np.diagonal(L)).sum()
+    return quad, half_logdet
 
 
 def _check_finite(name: str, value: Tensor) -> None:
@@ -221,8 +258,8 @@ class GP(nn.Module):
             c.by_dtype[dtype] = (c.sqdist.to(dtype), c.y.to(dtype))
         return c.by_dtype[dtype]
 
-    def _cholesky_of(self, log_lengthscale: Tensor, sqdist: Tensor) -> Tensor:
-        """`k x n x n` Cholesky factors of C + σ² I for `k x d` log-lengthscales."""
+    def _gram_of(self, log_lengthscale: Tensor, sqdist: Tensor) -> Tensor:
+        """`k x n x n` matrices C + σ² I for `k x d` log-lengthscales."""
         # r² = Σ_j D_j / ℓ_j², accumulated elementwise: a BLAS matmul here is far
         # slower for these sizes once BLAS threads compete for the cores.
         inv_sq = torch.exp(-2.0 * log_lengthscale)[:, :, None, None]  # k x d x 1 x 1
@@ -233,11 +270,28 @@ class GP(nn.Module):
         if C.requires_grad:
             # Out of place: the kernel's last op may have saved C for backward (exp does).
             n = C.shape[-1]
-            C = C + self.noise * torch.eye(n, dtype=C.dtype, device=C.device)
-        else:
-            # The sampler's hot path: no identity matrix, no extra n x n pass.
-            C.diagonal(dim1=-2, dim2=-1).add_(self.noise)
-        return psd_cholesky(C)
+            return C + self.noise * torch.eye(n, dtype=C.dtype, device=C.device)
+        # The sampler's hot path: no identity matrix, no extra n x n pass.
+        C.diagonal(dim1=-2, dim2=-1).add_(self.noise)
+        return C
+
+    def _lml_terms_numpy(
+        self, log_lengthscale: np.ndarray, sqdist: np.ndarray, y: np.ndarray
+    ) -> Tuple[np.ndarray, np.ndarray]:
+        """(yᵀ K⁻¹ y, ½ log det K), K = C + σ² I, in NumPy/LAPACK: the sampler's hot path.
+
+        Torch's CPU kernels (exp, sqrt, Cholesky) enter OpenMP parallel regions even
+        at these sizes, which costs milliseconds per call when the cores are busy;
+        NumPy ufuncs and these LAPACK calls stay single-threaded.
+        """
+        inv_sq = np.exp(-2.0 * log_lengthscale)  # k x d
+        r2 = sqdist[0] * inv_sq[:, 0, None, None]
+        for j in range(1, sqdist.shape[0]):
+            r2 += sqdist[j] * inv_sq[:, j, None, None]
+        C = self.kernel.from_scaled_sqdist_numpy(r2)
+        n = C.shape[-1]
+        C.reshape(C.shape[0], n * n)[:, :: n + 1] += self.noise
+        return _quad_and_half_logdet_lapack(C, y)
 
     def _pred_state(self) -> SimpleNamespace:
         """Cholesky factors and K⁻¹y for the current lengthscales (cached by value)."""
@@ -256,7 +310,7 @@ class GP(nn.Module):
             return c
         with torch.no_grad():
             sqdist, y = self._data_in(raw.dtype)
-            L = self._cholesky_of(raw, sqdist)
+            L = psd_cholesky(self._gram_of(raw, sqdist))
             # Kernel matrix is s (C + σ² I); s cancels in the mean: μ = k*ᵀ (C + σ² I)⁻¹ y.
             alpha = torch.cholesky_solve(y.expand(L.shape[0], -1).unsqueeze(-1), L).squeeze(-1)
         c = SimpleNamespace(
@@ -319,11 +373,17 @@ class GP(nn.Module):
             )
         sqdist, y = self._data_in(log_lengthscale.dtype)
         n = y.shape[0]
-        L = self._cholesky_of(log_lengthscale, sqdist)
-        v = torch.linalg.solve_triangular(L, y.expand(L.shape[0], -1).unsqueeze(-1), upper=False)
-        quad = v.squeeze(-1).square().sum(-1) / self.outputscale
-        logdet = 2.0 * L.diagonal(dim1=-2, dim2=-1).log().sum(-1) + n * math.log(self.outputscale)
-        return -0.5 * (quad + logdet + n * _LOG_2PI)
+        if log_lengthscale.device.type == "cpu" and not (
+            torch.is_grad_enabled() and log_lengthscale.requires_grad
+        ):
+            quad, half_logdet = self._lml_terms_numpy(log_lengthscale.detach().numpy(), sqdist.numpy(), y.numpy())
+            quad, half_logdet = (torch.from_numpy(t).to(log_lengthscale.dtype) for t in (quad, half_logdet))
+        else:
+            L = psd_cholesky(self._gram_of(log_lengthscale, sqdist))
+            v = torch.linalg.solve_triangular(L, y.expand(L.shape[0], -1).unsqueeze(-1), upper=False)
+            quad, half_logdet = v.squeeze(-1).square().sum(-1), L.diagonal(dim1=-2, dim2=-1).log().sum(-1)
+        logdet = 2.0 * half_logdet + n * math.log(self.outputscale)
+        return -0.5 * (quad / self.outputscale + logdet + n * _LOG_2PI)
 
     def log_prior_of(self, log_lengthscale: Tensor) -> Tensor:
         """Σ_j log N(θ_j | loc, scale²) for `k x d` log-lengthscales θ; returns `k` (0 if flat)."""

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from typing import Union
 
+import numpy as np
 import torch
 from torch import Tensor, nn
 
@@ -106,6 +107,15 @@ class StationaryKernel(nn.Module):
         """Correlation κ(r²) from scaled squared distances (any shape, same shape out)."""
         raise NotImplementedError
 
+    def from_scaled_sqdist_numpy(self, r2: np.ndarray) -> np.ndarray:
+        """κ(r²) on a NumPy array, used without autograd by the GP's sampler path.
+
+        This default goes through :meth:`from_scaled_sqdist`; subclasses override
+        it with NumPy code, which stays single-threaded on busy machines.
+        """
+        with torch.no_grad():
+            return self.from_scaled_sqdist(torch.from_numpy(r2)).numpy()
+
     def forward(self, x1: Tensor, x2: Tensor) -> Tensor:
         """Kernel matrices for all m lengthscale samples.
 
@@ -130,6 +140,18 @@ class Matern52Kernel(StationaryKernel):
         s = torch.sqrt(torch.clamp_min(5.0 * r2, _SQDIST_FLOOR))
         return torch.addcmul(1.0 + s, s, s, value=1.0 / 3.0) * torch.exp(-s)
 
+    def from_scaled_sqdist_numpy(self, r2: np.ndarray) -> np.ndarray:
+        """NumPy twin of :meth:`from_scaled_sqdist` (in-place steps: fewer n x n passes)."""
+        s = np.multiply(r2, 5.0)
+        np.sqrt(np.maximum(s, _SQDIST_FLOOR, out=s), out=s)
+        out = np.multiply(s, 1.0 / 3.0)
+        out += 1.0
+        out *= s
+        out += 1.0
+        np.negative(s, out=s)
+        out *= np.exp(s, out=s)
+        return out
+
 
 class RBFKernel(StationaryKernel):
     """Squared-exponential ARD kernel: k = exp(−r²/2), r the scaled distance."""
@@ -137,3 +159,7 @@ class RBFKernel(StationaryKernel):
     def from_scaled_sqdist(self, r2: Tensor) -> Tensor:
         """κ(r²) = exp(−r²/2)."""
         return torch.exp(-0.5 * r2)
+
+    def from_scaled_sqdist_numpy(self, r2: np.ndarray) -> np.ndarray:
+        """NumPy twin of :meth:`from_scaled_sqdist`."""
+        return np.exp(-0.5 * r2)

@@ -125,6 +125,7 @@ class HandKinematics(nn.Module):
         approach: ``(3,)`` buffer, the palm normal in the base frame, ``(0, 0, -1)``.
         tip_offsets: ``4 x 3`` buffer, the tip point of each finger (``FINGERS`` order) in its
             fingertip link frame.
+        link_radii: ``{link: r}``, the largest distance from the link's origin to its mesh.
     """
 
     def __init__(self, model: str = "left_hand_mk3", cache_dir: Optional[os.PathLike] = None,
@@ -156,6 +157,10 @@ class HandKinematics(nn.Module):
             vertices = meshes[_FINGERTIP_LINKS[finger]].vertices
             tips.append(vertices[np.argmax(vertices[:, 0])])
         self.register_buffer("tip_offsets", torch.tensor(np.array(tips), dtype=dtype))
+        #: Largest distance (m) from each link's frame origin to its collision mesh (a bound on
+        #: how far a point of that link moves per radian of its joint; used by the simulator).
+        self.link_radii: Dict[str, float] = {
+            name: float(np.linalg.norm(mesh.vertices, axis=1).max()) for name, mesh in meshes.items()}
 
     @property
     def joint_limits(self) -> Tuple[torch.Tensor, torch.Tensor]:

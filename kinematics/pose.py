@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from typing import Any, Optional
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -35,7 +36,7 @@ def facet_geometry(obb: Any, facet: int) -> dict:
     data = obb.facet(facet)
     get = data.__getitem__ if isinstance(data, dict) else lambda key: getattr(data, key)
     keys = ("center", "normal", "u_axis", "v_axis", "half_u", "half_v")
-    return {key: torch.as_tensor(get(key), dtype=torch.float64).clone() for key in keys}
+    return {key: torch.tensor(np.array(get(key), dtype=np.float64)) for key in keys}
 
 
 def _rotations(angles: torch.Tensor) -> torch.Tensor:

@@ -12,6 +12,10 @@ from simulators.quality import (
     object_wrench_space,
     simox_quality,
 )
+from simulators.pybullet_sim import DEFAULT_PLACEMENT, Contact, GraspResult, PyBulletGraspSimulator
+from simulators.render import render_grasp
+from simulators.quality_map import quality_map, save_quality_map_png
+from simulators.objective import GraspObjective, GraspSimulationError
 
 __all__ = [
     "Facet",
@@ -28,4 +32,13 @@ __all__ = [
     "grasp_volume",
     "object_wrench_space",
     "simox_quality",
+    "DEFAULT_PLACEMENT",
+    "Contact",
+    "GraspResult",
+    "PyBulletGraspSimulator",
+    "render_grasp",
+    "quality_map",
+    "save_quality_map_png",
+    "GraspObjective",
+    "GraspSimulationError",
 ]

@@ -1,0 +1,363 @@
+"""Grasp simulation with PyBullet: place the iCub hand on an object, close it as Simox does, score it.
+
+The closing follows Simox's power grasp (REFERENCE section 5): every finger closes by fine steps
+of ``step`` radians (its widest-range joint; the others in proportion), a step that would make the
+finger collide with the object is undone and that finger stops, and the contacts are the closest
+point pairs within ``contact_distance`` at the final, non-colliding pose. Nothing is simulated
+dynamically: poses and joints are set directly and only collision queries are made.
+
+Speed: each finger is closed on its own (it can only touch the object), trying several fine
+steps at once as long as no point of it moves more than ``_STRIDE_TRAVEL`` (a bound from the link
+mesh radii, see ``_speed_bound``), then bisecting a colliding stride down to its first colliding
+fine step. Collision checks are exact triangle-mesh queries with zero distance, which PyBullet
+answers in microseconds when nothing touches.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import pybullet as p
+import torch
+import trimesh
+from scipy.spatial.transform import Rotation
+
+from kinematics import FINGERS, GraspPose, HandKinematics, PowerGrasp
+from simulators.quality import evaluate_grasp_quality, object_wrench_space
+
+__all__ = ["DEFAULT_PLACEMENT", "Contact", "GraspResult", "PyBulletGraspSimulator", "resolve_object"]
+
+#: Default placement, chosen so the default facets of the bottle and the glass show broad good
+#: regions next to sharp drops (see the report of issue 4 and ``tests/simulators``).
+DEFAULT_FACET = 0
+DEFAULT_THUMB = 0
+#: Per-object (facet, thumb, reach, lateral) used when not given; from a sweep over facets, thumbs,
+#: stand-offs, oppositions and reaches on 7 x 7 grids (the bottle's narrow side with the thumb
+#: across it, the glass from above its rim), reach and lateral then set so that the facet centre
+#: falls in the good region. Other objects use (DEFAULT_FACET, DEFAULT_THUMB, DEFAULT_REACH, 0).
+DEFAULT_PLACEMENT = {"bottle": (2, 1, 0.095, -0.024), "glass": (0, 0, 0.06, 0.0)}
+DEFAULT_STANDOFF = 0.005
+DEFAULT_OPPOSITION = 0.9
+DEFAULT_REACH = 0.06
+# Largest motion (m) of any finger point between two collision checks: below the thickness of
+# every phalanx (about 1 cm) and of the objects' walls plus a phalanx, so no collision is skipped.
+_STRIDE_TRAVEL = 0.006
+# Margin on the speed bound, for the collision margins PyBullet adds around convex shapes.
+_SPEED_SAFETY = 1.1
+
+
+@dataclass(frozen=True)
+class Contact:
+    """One contact between a hand link and the object, in the object frame.
+
+    Attributes:
+        link: hand link name.
+        point: ``(3,)`` closest point on the object's surface.
+        normal: ``(3,)`` unit normal from the object towards the finger.
+        distance: gap (m) between the link and the object (≤ ``contact_distance``).
+    """
+
+    link: str
+    point: np.ndarray
+    normal: np.ndarray
+    distance: float
+
+
+@dataclass(frozen=True)
+class GraspResult:
+    """Outcome of one simulated grasp.
+
+    Attributes:
+        quality: the metric's value, 0 on approach collision or with fewer than 2 contacts.
+        epsilon: raw epsilon of the grasp wrench hull (0 when not evaluated).
+        volume: raw 6-D hull volume (0 when not evaluated).
+        force_closure: whether the contact wrenches reach force closure.
+        num_contacts: ``len(contacts)``.
+        contacts: the contacts at the final pose.
+        joint_angles: ``(11,)`` final joint angles (``HandKinematics.joint_names`` order).
+        hand_pose: ``4 x 4`` hand base pose in the object frame.
+        collided_at_approach: the open hand already intersects the object.
+        params: the normalised parameters the grasp was made from.
+    """
+
+    quality: float
+    epsilon: float
+    volume: float
+    force_closure: bool
+    num_contacts: int
+    contacts: Tuple[Contact, ...]
+    joint_angles: np.ndarray
+    hand_pose: np.ndarray
+    collided_at_approach: bool
+    params: np.ndarray
+
+
+def resolve_object(obj: Union[str, os.PathLike, trimesh.Trimesh]):
+    """Turn a name, a mesh file or a mesh into ``(name, mesh, obb)``.
+
+    Raises:
+        ValueError: unknown name, or a mesh ``simulators.objects`` rejects.
+        FileNotFoundError: a path that does not exist.
+    """
+    from simulators.objects import OBJECT_NAMES, OrientedBoundingBox, load_mesh, make_object
+
+    if isinstance(obj, trimesh.Trimesh):
+        name, mesh = "mesh", obj
+    elif isinstance(obj, str) and obj in OBJECT_NAMES:
+        name, mesh = obj, make_object(obj)
+    elif isinstance(obj, (str, os.PathLike)):
+        path = os.fspath(obj)
+        if not os.path.splitext(path)[1]:
+            raise ValueError(f"object must be one of {tuple(OBJECT_NAMES)}, a mesh file or a trimesh.Trimesh, "
+                             f"got {obj!r}")
+        name, mesh = os.path.basename(path), load_mesh(path)
+    else:
+        raise ValueError(f"object must be a name, a mesh file or a trimesh.Trimesh, got {type(obj).__name__}")
+    return name, mesh, OrientedBoundingBox.from_mesh(mesh)
+
+
+class PyBulletGraspSimulator:
+    """Simulated power grasps of the iCub left hand on one static object.
+
+    Args:
+        object: an object name (``simulators.objects.OBJECT_NAMES``), a mesh file or a mesh.
+        metric: ``"simox"`` or ``"ferrari-canny"`` (``simulators.quality``).
+        facet: OBB facet 0..5 the palm faces (default: ``DEFAULT_PLACEMENT`` of the object).
+        thumb: thumb direction 0..3 on that facet (default as ``facet``).
+        dims: number of pose parameters, 2..6 (``kinematics.GraspPose``).
+        standoff: palm-to-facet distance (m) at ``dz = 0.5``.
+        dz_range: half range (m) of ``dz``.
+        step: fine closing step (rad) of each finger's widest-range joint (Simox: 0.02).
+        contact_distance: largest gap (m) counted as a contact at the final pose.
+        opposition: preset thumb opposition (rad) of the synergy.
+        reach: offset (m) along the fingers (hand x) from the palm centre to the point placed at
+            ``(dx, dy)`` on the facet (default from ``DEFAULT_PLACEMENT``).
+        lateral: offset (m) of that point along hand y (default from ``DEFAULT_PLACEMENT``).
+        hand: a ``HandKinematics`` to share between simulators (one is built otherwise).
+    """
+
+    def __init__(self, object: Union[str, os.PathLike, trimesh.Trimesh] = "bottle", metric: str = "simox",
+                 facet: Optional[int] = None, thumb: Optional[int] = None, dims: int = 2, standoff: float = DEFAULT_STANDOFF,
+                 dz_range: float = 0.02, step: float = 0.02, contact_distance: float = 0.003,
+                 opposition: float = DEFAULT_OPPOSITION, reach: Optional[float] = None,
+                 lateral: Optional[float] = None, hand: Optional[HandKinematics] = None) -> None:
+        if metric not in ("simox", "ferrari-canny"):
+            raise ValueError(f"metric must be 'simox' or 'ferrari-canny', got {metric!r}")
+        if not step > 0 or not contact_distance >= 0:
+            raise ValueError("step must be positive and contact_distance non-negative")
+        self.object_name, self.mesh, self.obb = resolve_object(object)
+        default = DEFAULT_PLACEMENT.get(self.object_name, (DEFAULT_FACET, DEFAULT_THUMB, DEFAULT_REACH, 0.0))
+        facet, thumb, reach, lateral = (d if given is None else given
+                                        for d, given in zip(default, (facet, thumb, reach, lateral)))
+        self.metric, self.facet, self.thumb, self.dims = metric, facet, thumb, dims
+        self.step, self.contact_distance = float(step), float(contact_distance)
+        self.hand = hand if hand is not None else HandKinematics()
+        self.synergy = PowerGrasp(self.hand, opposition=opposition)
+        # The hand is placed by its grasp centre: the palm-skin point ``reach`` metres from the palm
+        # centre towards the fingers (and ``lateral`` along hand y), above where thumb and fingers
+        # meet around an object.
+        placement = self.hand.palm_frame.clone()
+        placement[0, 3] += reach
+        placement[1, 3] += lateral
+        self.pose = GraspPose.from_obb(self.obb, facet=facet, thumb=thumb, dims=dims,
+                                       palm_offset=placement, standoff=standoff, dz_range=dz_range)
+        # The wrench space normaliser is built once per mesh (cached by simulators.quality).
+        self.wrench_space = object_wrench_space(self.mesh)
+        self.client = -1
+        self.connect()
+
+    # -- PyBullet world --------------------------------------------------------------------------
+    def connect(self) -> None:
+        """(Re)create this simulator's own DIRECT client with the hand and the object in it."""
+        if self.client >= 0:
+            self.close()
+        self.client = p.connect(p.DIRECT)
+        if self.client < 0:
+            raise p.error("could not connect to a PyBullet DIRECT server")
+        cid = self.client
+        self.hand_id = p.loadURDF(str(self.hand.urdf_path), useFixedBase=True, physicsClientId=cid)
+        vertices = np.asarray(self.mesh.vertices, dtype=np.float64).tolist()
+        indices = np.asarray(self.mesh.faces, dtype=np.int64).ravel().tolist()
+        shape = p.createCollisionShape(p.GEOM_MESH, vertices=vertices, indices=indices,
+                                       flags=p.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=cid)
+        visual = p.createVisualShape(p.GEOM_MESH, vertices=vertices, indices=indices,
+                                     rgbaColor=[0.85, 0.65, 0.2, 1.0], physicsClientId=cid)
+        self.object_id = p.createMultiBody(0.0, shape, visual, physicsClientId=cid)
+        self._link_index = {p.getJointInfo(self.hand_id, j, physicsClientId=cid)[12].decode(): j
+                            for j in range(p.getNumJoints(self.hand_id, physicsClientId=cid))}
+        self._link_index[self.hand.palm_link] = -1
+        self._link_name = {index: name for name, index in self._link_index.items()}
+        self._setup_closing()
+
+    def close(self) -> None:
+        """Disconnect the client (idempotent; safe on a half-built simulator)."""
+        if getattr(self, "client", -1) >= 0:
+            try:
+                p.disconnect(physicsClientId=self.client)
+            except p.error:
+                pass  # the server is already gone; nothing left to release
+            self.client = -1
+
+    def __del__(self) -> None:
+        self.close()
+
+    # -- closing ------------------------------------------------------------------------------------
+    def _setup_closing(self) -> None:
+        """Per finger: its moving links, fine closure step ``Δc_f``, step count and speed bound."""
+        joints = self.synergy.finger_joints()
+        frames = self.hand(self.synergy.preset.reshape(1, -1))
+        # PyBullet numbers a joint's child link like the joint, in the same order as the chain.
+        self._finger_links: List[List[str]] = []
+        speeds, counts = [], []
+        delta = self.synergy.closure_step(self.step).tolist()
+        span = self.synergy.span.tolist()
+        for f, finger in enumerate(FINGERS):
+            links = [self._link_name[j] for j in joints[finger]]  # chain order: proximal first
+            self._finger_links.append(links)
+            speeds.append(_SPEED_SAFETY * self._speed_bound(links, [span[j] for j in joints[finger]], frames))
+            counts.append(int(math.ceil(1.0 / delta[f] - 1e-9)))
+        self._delta, self._speed, self._steps = delta, speeds, counts
+        self._stride = [max(1, int(_STRIDE_TRAVEL / (v * d))) for v, d in zip(speeds, delta)]
+        self._preset = self.synergy.preset.tolist()
+        self._span = span
+        self._finger_joint_indices = [joints[f] for f in FINGERS]
+        self._moving_links = [[self._link_index[name] for name in links] for links in self._finger_links]
+
+    def _speed_bound(self, links: Sequence[str], spans: Sequence[float], frames: Dict[str, torch.Tensor]) -> float:
+        """``v_f = Σ_j span_j · R_j``: bound on |dp/dc| for points of the finger's moving links.
+
+        ``R_j`` bounds the distance from joint ``j``'s axis to any point distal to it: the largest,
+        over the distal links ``L``, of the chain of joint offsets from ``j`` to ``L`` plus ``L``'s
+        mesh radius (triangle inequality, valid for every configuration).
+        """
+        origins = [frames[name][0, :3, 3] for name in links]
+        offsets = [float(torch.linalg.norm(origins[i + 1] - origins[i])) for i in range(len(links) - 1)]
+        total = 0.0
+        for j in range(len(links)):
+            reach = max(sum(offsets[j:k]) + self.hand.link_radii[links[k]] for k in range(j, len(links)))
+            total += spans[j] * reach
+        return total
+
+    def _set_hand(self, base_pose: np.ndarray, joints: Sequence[float]) -> None:
+        cid = self.client
+        quaternion = Rotation.from_matrix(base_pose[:3, :3]).as_quat().tolist()  # [x, y, z, w]
+        p.resetBasePositionAndOrientation(self.hand_id, base_pose[:3, 3].tolist(), quaternion, physicsClientId=cid)
+        p.resetJointStatesMultiDof(self.hand_id, list(range(len(joints))), [[float(q)] for q in joints],
+                                   physicsClientId=cid)
+
+    def _set_fingers(self, joints: np.ndarray, fingers: Sequence[int]) -> None:
+        indices = [j for f in fingers for j in self._finger_joint_indices[f]]
+        p.resetJointStatesMultiDof(self.hand_id, indices, [[float(joints[j])] for j in indices],
+                                   physicsClientId=self.client)
+
+    def _finger_collides(self, finger: int) -> bool:
+        """Exact test: does a moving link of the finger penetrate the object's triangle mesh?"""
+        for link in self._moving_links[finger]:
+            for point in p.getClosestPoints(self.hand_id, self.object_id, 0.0, linkIndexA=link,
+                                            physicsClientId=self.client):
+                if point[8] < 0.0:
+                    return True
+        return False
+
+    def _set_closure(self, finger: int, closure: float) -> None:
+        """Put finger ``finger``'s flexion joints at ``q = lower + closure · span``."""
+        indices = self._finger_joint_indices[finger]
+        values = [[self._preset[j] + closure * self._span[j]] for j in indices]
+        p.resetJointStatesMultiDof(self.hand_id, indices, values, physicsClientId=self.client)
+
+    def _close_finger(self, finger: int) -> float:
+        """Close one finger from open until its first colliding fine step; return its closure.
+
+        Fine step ``k`` means ``c = min(k Δc, 1)``. Steps are tried ``stride`` at a time (at most
+        ``_STRIDE_TRAVEL`` of motion, less than any link's thickness, so no collision is jumped
+        over) and a colliding stride is bisected down to its first colliding fine step, which is
+        undone: the result equals stepping one fine step at a time.
+        """
+        delta, last, stride = self._delta[finger], self._steps[finger], self._stride[finger]
+        free = 0
+        while free < last:
+            trial = min(free + stride, last)
+            self._set_closure(finger, min(trial * delta, 1.0))
+            if not self._finger_collides(finger):
+                free = trial
+                continue
+            colliding = trial
+            while colliding - free > 1:
+                middle = (free + colliding) // 2
+                self._set_closure(finger, middle * delta)
+                if self._finger_collides(finger):
+                    colliding = middle
+                else:
+                    free = middle
+            break
+        closure = min(free * delta, 1.0)
+        self._set_closure(finger, closure)
+        return closure
+
+    def close_hand(self) -> Tuple[np.ndarray, np.ndarray]:
+        """Close every finger (independently: each is checked against the object only).
+
+        Returns:
+            ``(closure (4,), joint angles (11,))`` at the final, non-colliding pose.
+        """
+        closure = np.array([self._close_finger(f) for f in range(len(FINGERS))])
+        joints = self.synergy(torch.as_tensor(closure, dtype=torch.float64).reshape(1, -1))[0].numpy()
+        return closure, joints
+
+    def contacts(self) -> List[Contact]:
+        """Closest point pair of every hand link within ``contact_distance`` of the object.
+
+        PyBullet's ``contactNormalOnB`` points from B (the object) to A (the hand), as Simox wants.
+        """
+        best: Dict[int, Any] = {}
+        for point in p.getClosestPoints(self.hand_id, self.object_id, self.contact_distance,
+                                        physicsClientId=self.client):
+            if point[3] not in best or point[8] < best[point[3]][8]:
+                best[point[3]] = point
+        return [Contact(self._link_name[link], np.array(pt[6]), np.array(pt[7]), float(pt[8]))
+                for link, pt in sorted(best.items())]
+
+    def approach_collides(self) -> bool:
+        """Whether the hand, as currently placed, intersects the object."""
+        return any(pt[8] < 0.0 for pt in p.getClosestPoints(self.hand_id, self.object_id, 0.0,
+                                                              physicsClientId=self.client))
+
+    # -- public API -----------------------------------------------------------------------------------
+    def hand_pose(self, params) -> np.ndarray:
+        """Hand base pose ``4 x 4`` in the object frame for normalised ``params`` (``dims``,)."""
+        return self.pose(torch.as_tensor(params, dtype=torch.float64))[0].numpy()
+
+    def place(self, params) -> np.ndarray:
+        """Put the open hand at the pose of ``params``; returns that pose."""
+        pose = self.hand_pose(params)
+        self._set_hand(pose, self.synergy.preset.tolist())
+        return pose
+
+    def grasp(self, params) -> GraspResult:
+        """Simulate one grasp at normalised pose ``params`` in ``[0, 1]^dims``.
+
+        Returns:
+            The ``GraspResult``; ``quality = 0`` on approach collision or < 2 contacts.
+        """
+        pose = self.place(params)
+        params = np.asarray(torch.as_tensor(params, dtype=torch.float64).reshape(-1))
+        if self.approach_collides():
+            preset = self.synergy.preset.numpy().copy()
+            return GraspResult(0.0, 0.0, 0.0, False, 0, (), preset, pose, True, params)
+        _, joints = self.close_hand()
+        contacts = tuple(self.contacts())
+        if len(contacts) < 2:
+            return GraspResult(0.0, 0.0, 0.0, False, len(contacts), contacts, joints, pose, False, params)
+        points = np.array([c.point for c in contacts])
+        normals = np.array([c.normal for c in contacts])
+        score = evaluate_grasp_quality(points, normals, self.wrench_space, metric=self.metric)
+        return GraspResult(float(score.quality), float(score.epsilon), float(score.volume), bool(score.force_closure),
+                           len(contacts), contacts, joints, pose, False, params)
+
+    def show(self, result: GraspResult) -> None:
+        """Put the hand in the final configuration of ``result`` (for rendering or inspection)."""
+        self._set_hand(np.asarray(result.hand_pose), np.asarray(result.joint_angles))

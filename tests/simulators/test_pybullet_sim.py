@@ -1,0 +1,74 @@
+"""PyBulletGraspSimulator: centred grasp works, far pose is empty, intersecting pose is flagged,
+several simulators in one process do not interfere."""
+
+import numpy as np
+import pybullet as p
+import pytest
+
+from simulators.pybullet_sim import GraspResult, PyBulletGraspSimulator
+
+
+@pytest.fixture(scope="module")
+def bottle():
+    simulator = PyBulletGraspSimulator("bottle")
+    yield simulator
+    simulator.close()
+
+
+def test_centred_grasp_on_the_bottle(bottle):
+    result = bottle.grasp([0.5, 0.5])
+    assert isinstance(result, GraspResult)
+    assert not result.collided_at_approach
+    assert result.num_contacts >= 2 and result.num_contacts == len(result.contacts)
+    assert result.quality > 0 and result.force_closure
+    assert result.joint_angles.shape == (11,) and result.hand_pose.shape == (4, 4)
+    lower, upper = (t.numpy() for t in bottle.hand.joint_limits)
+    assert np.all(result.joint_angles >= lower - 1e-12) and np.all(result.joint_angles <= upper + 1e-12)
+    for contact in result.contacts:
+        assert abs(np.linalg.norm(contact.normal) - 1.0) < 1e-6
+        assert contact.distance <= bottle.contact_distance
+        # Normals point from the object towards the finger: outward, away from the body's axis.
+        radial = contact.point[:2] - bottle.mesh.vertices[:, :2].mean(axis=0)
+        assert contact.normal[:2] @ radial > 0 or contact.normal[2] > 0.5
+
+
+def test_far_pose_has_no_contacts():
+    simulator = PyBulletGraspSimulator("bottle", standoff=0.3)
+    result = simulator.grasp([0.5, 0.5])
+    assert result.num_contacts == 0 and result.quality == 0.0 and not result.collided_at_approach
+    simulator.close()
+
+
+def test_intersecting_pose_is_flagged(bottle):
+    # dz = 0 pulls the palm 2 cm below the facet plane: into the bottle.
+    simulator = PyBulletGraspSimulator(bottle.mesh, dims=3, standoff=0.0, dz_range=0.02, hand=bottle.hand)
+    result = simulator.grasp([0.5, 0.5, 0.0])
+    assert result.collided_at_approach and result.quality == 0.0 and result.num_contacts == 0
+    simulator.close()
+
+
+def test_two_simulators_interleaved_agree(bottle):
+    other = PyBulletGraspSimulator("bottle", hand=bottle.hand)
+    assert other.client != bottle.client
+    points = [[0.5, 0.5], [0.3, 0.6], [0.7, 0.4]]
+    alone = [other.grasp(x).quality for x in points]
+    interleaved = []
+    for x in points:
+        bottle.grasp([0.1, 0.9])
+        interleaved.append(other.grasp(x).quality)
+    assert alone == interleaved
+    assert [bottle.grasp(x).quality for x in points] == alone
+    other.close()
+
+
+def test_closing_stops_before_collision(bottle):
+    bottle.grasp([0.5, 0.5])
+    hits = p.getClosestPoints(bottle.hand_id, bottle.object_id, 0.0, physicsClientId=bottle.client)
+    assert not any(point[8] < 0 for point in hits)
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="metric"):
+        PyBulletGraspSimulator("bottle", metric="nope")
+    with pytest.raises(ValueError, match="object"):
+        PyBulletGraspSimulator("teapot")

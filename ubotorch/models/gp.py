@@ -271,7 +271,7 @@ class GP(nn.Module):
             # Out of place: the kernel's last op may have saved C for backward (exp does).
             n = C.shape[-1]
             return C + self.noise * torch.eye(n, dtype=C.dtype, device=C.device)
-        # The sampler's hot path: no identity matrix, no extra n x n pass.
+        # No autograd (the prediction cache): add the nugget in place, no identity matrix.
         C.diagonal(dim1=-2, dim2=-1).add_(self.noise)
         return C
 
@@ -289,8 +289,8 @@ class GP(nn.Module):
         for j in range(1, sqdist.shape[0]):
             r2 += sqdist[j] * inv_sq[:, j, None, None]
         C = self.kernel.from_scaled_sqdist_numpy(r2)
-        n = C.shape[-1]
-        C.reshape(C.shape[0], n * n)[:, :: n + 1] += self.noise
+        diag = np.arange(C.shape[-1])
+        C[:, diag, diag] += self.noise  # fancy indexing: in place whatever C's layout
         return _quad_and_half_logdet_lapack(C, y)
 
     def _pred_state(self) -> SimpleNamespace:
@@ -359,7 +359,8 @@ class GP(nn.Module):
         """log N(y | 0, s (C + σ² I)) on the standardised scale, for k lengthscale vectors.
 
         Pure function of its argument: the module's lengthscales are not touched.
-        Computed in the dtype of ``log_lengthscale`` (pass float64 for accuracy).
+        Computed in the dtype of ``log_lengthscale`` (pass float64 for accuracy);
+        without autograd on CPU it runs through NumPy/LAPACK (same values).
 
         Args:
             log_lengthscale: `k x d` log-lengthscales.
@@ -367,35 +368,53 @@ class GP(nn.Module):
         Returns:
             `k` log marginal likelihoods (differentiable w.r.t. log_lengthscale).
         """
+        if self._check_log_lengthscale(log_lengthscale):
+            return torch.from_numpy(self._lml_numpy(log_lengthscale)).to(log_lengthscale.dtype)
+        sqdist, y = self._data_in(log_lengthscale.dtype)
+        L = psd_cholesky(self._gram_of(log_lengthscale, sqdist))
+        v = torch.linalg.solve_triangular(L, y.expand(L.shape[0], -1).unsqueeze(-1), upper=False)
+        quad, half_logdet = v.squeeze(-1).square().sum(-1), L.diagonal(dim1=-2, dim2=-1).log().sum(-1)
+        return self._lml_from_terms(quad, half_logdet, y.shape[0])
+
+    def log_prior_of(self, log_lengthscale: Tensor) -> Tensor:
+        """Σ_j log N(θ_j | loc, scale²) for `k x d` log-lengthscales θ; returns `k` (0 if flat).
+
+        Plain arithmetic only, so it also accepts the NumPy arrays of the fast path.
+        """
+        if self.lengthscale_prior is None:
+            return 0.0 * log_lengthscale.sum(-1)
+        loc, scale = self.lengthscale_prior
+        z = (log_lengthscale - loc) / scale
+        return -0.5 * (z * z).sum(-1) - log_lengthscale.shape[-1] * (math.log(scale) + 0.5 * _LOG_2PI)
+
+    def log_posterior_of(self, log_lengthscale: Tensor) -> Tensor:
+        """Unnormalised log posterior log p(y | θ) + log p(θ) for `k x d` θ; returns `k`."""
+        if self._check_log_lengthscale(log_lengthscale):
+            theta = log_lengthscale.detach().numpy()
+            value = self._lml_numpy(log_lengthscale) + self.log_prior_of(theta)
+            return torch.from_numpy(value).to(log_lengthscale.dtype)
+        return self.log_marginal_likelihood_of(log_lengthscale) + self.log_prior_of(log_lengthscale)
+
+    def _check_log_lengthscale(self, log_lengthscale: Tensor) -> bool:
+        """Validate a `k x d` argument; True when the NumPy path applies (CPU, no autograd)."""
         if log_lengthscale.dim() != 2 or log_lengthscale.shape[-1] != self.dim:
             raise ValueError(
                 f"log_lengthscale must have shape k x {self.dim}, got {tuple(log_lengthscale.shape)}"
             )
-        sqdist, y = self._data_in(log_lengthscale.dtype)
-        n = y.shape[0]
-        if log_lengthscale.device.type == "cpu" and not (
+        return log_lengthscale.device.type == "cpu" and not (
             torch.is_grad_enabled() and log_lengthscale.requires_grad
-        ):
-            quad, half_logdet = self._lml_terms_numpy(log_lengthscale.detach().numpy(), sqdist.numpy(), y.numpy())
-            quad, half_logdet = (torch.from_numpy(t).to(log_lengthscale.dtype) for t in (quad, half_logdet))
-        else:
-            L = psd_cholesky(self._gram_of(log_lengthscale, sqdist))
-            v = torch.linalg.solve_triangular(L, y.expand(L.shape[0], -1).unsqueeze(-1), upper=False)
-            quad, half_logdet = v.squeeze(-1).square().sum(-1), L.diagonal(dim1=-2, dim2=-1).log().sum(-1)
+        )
+
+    def _lml_numpy(self, log_lengthscale: Tensor) -> np.ndarray:
+        """`k` log marginal likelihoods through NumPy/LAPACK (no autograd)."""
+        sqdist, y = self._data_in(log_lengthscale.dtype)
+        quad, half_logdet = self._lml_terms_numpy(log_lengthscale.detach().numpy(), sqdist.numpy(), y.numpy())
+        return self._lml_from_terms(quad, half_logdet, y.shape[0])
+
+    def _lml_from_terms(self, quad, half_logdet, n: int):
+        """−½ (yᵀC̃⁻¹y / s + log det C̃ + n log s + n log 2π), C̃ = C + σ² I (arrays or tensors)."""
         logdet = 2.0 * half_logdet + n * math.log(self.outputscale)
         return -0.5 * (quad / self.outputscale + logdet + n * _LOG_2PI)
-
-    def log_prior_of(self, log_lengthscale: Tensor) -> Tensor:
-        """Σ_j log N(θ_j | loc, scale²) for `k x d` log-lengthscales θ; returns `k` (0 if flat)."""
-        if self.lengthscale_prior is None:
-            return log_lengthscale.new_zeros(log_lengthscale.shape[:-1])
-        loc, scale = self.lengthscale_prior
-        z = (log_lengthscale - loc) / scale
-        return -0.5 * z.square().sum(-1) - log_lengthscale.shape[-1] * (math.log(scale) + 0.5 * _LOG_2PI)
-
-    def log_posterior_of(self, log_lengthscale: Tensor) -> Tensor:
-        """Unnormalised log posterior log p(y | θ) + log p(θ) for `k x d` θ; returns `k`."""
-        return self.log_marginal_likelihood_of(log_lengthscale) + self.log_prior_of(log_lengthscale)
 
     def log_marginal_likelihood(self) -> Tensor:
         """`m` log marginal likelihoods of the current lengthscale samples."""

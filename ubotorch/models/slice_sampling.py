@@ -1,9 +1,10 @@
 """Slice sampling (Neal 2003) of GP log-lengthscales, the paper's hyperparameter method.
 
-Coordinate-wise univariate slice sampling with stepping out and shrinkage. The
-scalar bookkeeping is plain Python; the log density is called on small batches
-(the two interval ends of a stepping-out round together), which is what makes
-one BO iteration's 110 sweeps cheap.
+Coordinate-wise univariate slice sampling with stepping out and shrinkage; the
+interval widths are tuned during burn-in and then frozen. The scalar bookkeeping
+is plain Python; the log density is called on small batches (the two interval
+ends of a stepping-out round together) and, for the GP, without autograd through
+its NumPy/LAPACK path, which is what keeps one BO iteration's 110 sweeps cheap.
 """
 
 from __future__ import annotations
@@ -65,7 +66,7 @@ def slice_sample(
         thin: sweeps per returned sample after burn-in.
         bounds: optional (lower, upper) box: points outside get -inf without a
             call to log_prob.
-        tune: adapt each width during burn-in to twice the mean absolute move
+        tune: adapt each width during burn-in to three times the mean absolute move
             (floored at 1e-3 · step_size), then keep it fixed.
 
     Returns:
@@ -92,7 +93,10 @@ def slice_sample(
     def evaluate(i: int, values: List[float]) -> List[float]:
         """log_prob at copies of the current point with coordinate i set to each value."""
         inside = [v for v in values if lower <= v <= upper]
-        out = iter(log_prob(_with_coordinate(x, i, inside)).tolist() if inside else [])
+        if inside:
+            # One tensor construction from Python lists: the cheapest way per call.
+            rows = [point[:i] + [v] + point[i + 1:] for v in inside]
+            out = iter(log_prob(torch.tensor(rows, dtype=x.dtype, device=x.device)).tolist())
         return [next(out) if lower <= v <= upper else -math.inf for v in values]
 
     if not all(lower <= v <= upper for v in point):
@@ -108,24 +112,16 @@ def slice_sample(
         for i in range(d):
             old = point[i]
             point[i], logp = _update_coordinate(evaluate, i, old, logp, widths[i], int(max_steps_out), uniform)
-            x[i] = point[i]
             if tune and sweep < burn_in:
-                # Width ← 2 · mean |Δx_i| (PyMC's rule): about the slice's extent, so
-                # few steps out and few shrinkages. Frozen after burn-in, so the
-                # kept chain is a time-homogeneous Markov chain.
+                # Width ← 3 · mean |Δx_i|: about the slice's extent, so few steps
+                # out and few shrinkages (2 and 4 cost slightly more evaluations).
+                # Frozen after burn-in: the kept chain is time-homogeneous.
                 moved[i] += abs(point[i] - old)
-                widths[i] = max(2.0 * moved[i] / (sweep + 1), min_width[i])
+                widths[i] = max(3.0 * moved[i] / (sweep + 1), min_width[i])
         done = sweep + 1 - int(burn_in)
         if done > 0 and done % int(thin) == 0:
-            samples[done // int(thin) - 1] = x
+            samples[done // int(thin) - 1] = torch.tensor(point, dtype=x.dtype)
     return samples
-
-
-def _with_coordinate(x: Tensor, i: int, values: List[float]) -> Tensor:
-    """`k x d` copies of x whose coordinate i takes the k values."""
-    batch = x.unsqueeze(0).repeat(len(values), 1)
-    batch[:, i] = torch.tensor(values, dtype=x.dtype, device=x.device)
-    return batch
 
 
 def _update_coordinate(

@@ -141,3 +141,16 @@ def test_bad_arguments_raise_clear_errors():
         UnscentedTransform(2, std=0.1).sigma_points(torch.zeros(3))
     with pytest.raises(ValueError, match="values"):
         UnscentedTransform(2, std=0.1).mean_and_variance(torch.zeros(4))
+
+
+def test_bounds_reset_coordinates_to_the_input():
+    box = torch.tensor([[0.0, 0.0], [1.0, 1.0]])
+    ut = UnscentedTransform(2, std=0.1, bounds=box)
+    x = torch.tensor([0.95, 0.5])
+    points = ut.sigma_points(x)
+    # +x0 point leaves the box (0.95 + 0.1 sqrt(3) > 1): its x0 is reset to 0.95, x1 untouched.
+    torch.testing.assert_close(points[1], torch.tensor([0.95, 0.5]))
+    torch.testing.assert_close(points[3], torch.tensor([0.95 - 0.1 * math.sqrt(3.0), 0.5]))
+    torch.testing.assert_close(points[2], torch.tensor([0.95, 0.5 + 0.1 * math.sqrt(3.0)]))
+    with pytest.raises(ValueError, match="bounds"):
+        UnscentedTransform(2, std=0.1, bounds=torch.tensor([[0.0, 1.0], [1.0, 0.0]]))

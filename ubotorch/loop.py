@@ -148,7 +148,9 @@ class BayesianOptimizer:
         self.beta = float(beta)
         self.num_restarts = int(num_restarts)
         self.raw_samples = int(raw_samples)
-        self.transform = UnscentedTransform(self.dim, std=self.input_noise_std, kappa=kappa)
+        # Sigma points stay in the unit cube, as the evaluation protocol's perturbations do.
+        unit_box = torch.stack([torch.zeros(self.dim), torch.ones(self.dim)]).double()
+        self.transform = UnscentedTransform(self.dim, std=self.input_noise_std, kappa=kappa, bounds=unit_box)
 
         self._init_design = latin_hypercube(n_init, self.dim, seed=_seed_for(self.seed, 0, 0))
         self._X: List[Tensor] = []  # unit-cube points that entered the model
@@ -327,9 +329,9 @@ class BayesianOptimizer:
         optimizer = cls(log_path=log_path, **config)
         for entry in entries[1:]:
             optimizer._replay(entry)
-        fitted = [e for e in entries[1:] if e.get("lengthscales") is not None]
+        fitted = [e for e in entries[1:] if e.get("raw_lengthscales") is not None]
         if fitted:
-            optimizer._restore_model(fitted[-1]["lengthscales"], fitted[-1]["data_size"])
+            optimizer._restore_model(fitted[-1]["raw_lengthscales"], fitted[-1]["data_size"])
         return optimizer
 
     # ----------------------------------------------------------------------------------------
@@ -401,6 +403,8 @@ class BayesianOptimizer:
             "fit_seconds": fit_seconds,
             "acq_seconds": self._pending_acq_seconds,
             "lengthscales": None if self.model is None else self.model.kernel.lengthscale.tolist(),
+            # the chain's exact state (log-lengthscales): exp/log round trips are not bit-exact
+            "raw_lengthscales": None if self.model is None else self.model.kernel.raw_lengthscale.tolist(),
             "data_size": None if self.model is None else int(self.model.train_X.shape[0]),
         }
         self._pending_acq_seconds = 0.0
@@ -450,12 +454,15 @@ class BayesianOptimizer:
             self._add_data(x_unit, float(self.on_failure))
         self.history.append(entry)
 
-    def _restore_model(self, lengthscales: List[List[float]], data_size: int) -> None:
+    def _restore_model(self, raw_lengthscales: List[List[float]], data_size: int) -> None:
         """Rebuild the GP on the first ``data_size`` points with the logged hyperparameter samples."""
         X, Y = self._X[:data_size], self._Y[:data_size]
         self.model = GP(torch.stack(X), torch.tensor(Y, dtype=torch.float64), noise=self.noise,
                         kernel=_KERNELS[self.kernel](self.dim))
-        self.model.kernel.lengthscale = torch.tensor(lengthscales, dtype=torch.float64)
+        raw = torch.tensor(raw_lengthscales, dtype=torch.float64)
+        self.model.kernel.lengthscale = raw.exp()  # sets m
+        with torch.no_grad():
+            self.model.kernel.raw_lengthscale.copy_(raw)
         if data_size < len(self._X):
             self.model.set_train_data(torch.stack(self._X), torch.tensor(self._Y, dtype=torch.float64))
 

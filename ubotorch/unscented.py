@@ -9,6 +9,11 @@ outcome can swap them:
 - ``mean_and_variance(values: ... x P) -> (mean: ..., variance: ...)``.
 
 Offsets and weights are buffers, so ``.to(dtype, device)`` moves a rule with its model.
+
+With ``bounds`` given, a point coordinate that leaves the box is reset to the input's coordinate,
+the rule the paper's robustness protocol applies to its Monte Carlo samples. Without it, points
+beyond the boundary fall where the GP has no data, and its prior variance there makes boundary
+queries look attractive to an unscented acquisition.
 """
 from __future__ import annotations
 
@@ -80,10 +85,17 @@ class IntegrationRule(nn.Module):
     offsets: Tensor
     weights: Tensor
 
-    def __init__(self, offsets: Tensor, weights: Tensor) -> None:
+    bounds: Optional[Tensor]
+
+    def __init__(self, offsets: Tensor, weights: Tensor, bounds: Optional[Tensor] = None) -> None:
         super().__init__()
         self.register_buffer("offsets", offsets)
         self.register_buffer("weights", weights)
+        if bounds is not None:
+            bounds = torch.as_tensor(bounds, dtype=offsets.dtype)
+            if bounds.shape != (2, offsets.shape[-1]) or not (bounds[0] < bounds[1]).all():
+                raise ValueError(f"bounds must be 2 x {offsets.shape[-1]} with lower < upper, got {bounds.tolist()}")
+        self.register_buffer("bounds", bounds)
 
     @property
     def dim(self) -> int:
@@ -102,11 +114,17 @@ class IntegrationRule(nn.Module):
             X: ... x d inputs (the means of the input distributions).
 
         Returns:
-            ... x P x d points x + o_i.
+            ... x P x d points x + o_i (coordinates outside ``bounds`` reset to x's).
         """
         if X.shape[-1:] != (self.dim,):
             raise ValueError(f"X must have shape ... x {self.dim}, got {tuple(X.shape)}")
-        return X.unsqueeze(-2) + self.offsets.to(X)
+        centre = X.unsqueeze(-2)
+        points = centre + self.offsets.to(X)
+        if self.bounds is None:
+            return points
+        bounds = self.bounds.to(X)
+        outside = (points < bounds[0]) | (points > bounds[1])
+        return torch.where(outside, centre.expand_as(points), points)
 
     def mean_and_variance(self, values: Tensor) -> Tuple[Tensor, Tensor]:
         """Transformed mean and variance of f from its values at the points.
@@ -144,6 +162,7 @@ class UnscentedTransform(IntegrationRule):
         covariance: full d x d input-noise covariance (alternative to ``std``).
         kappa: spread parameter; ``None`` means 3 - d (matches the Gaussian's fourth moment, the
             authors' default). d + kappa must be > 0; kappa < 0 gives a negative centre weight.
+        bounds: optional 2 x d box; point coordinates leaving it are reset to the input's.
     """
 
     def __init__(
@@ -152,6 +171,7 @@ class UnscentedTransform(IntegrationRule):
         std: StdLike = None,
         covariance: Optional[Tensor] = None,
         kappa: Optional[float] = None,
+        bounds: Optional[Tensor] = None,
     ) -> None:
         factor = noise_cholesky(dim, std, covariance)
         kappa = 3.0 - dim if kappa is None else float(kappa)
@@ -161,7 +181,7 @@ class UnscentedTransform(IntegrationRule):
         offsets = torch.cat([torch.zeros(1, dim, dtype=factor.dtype), spread, -spread])
         side = torch.full((2 * dim,), 1.0 / (2.0 * (dim + kappa)), dtype=factor.dtype)
         weights = torch.cat([torch.tensor([kappa / (dim + kappa)], dtype=factor.dtype), side])
-        super().__init__(offsets, weights)
+        super().__init__(offsets, weights, bounds)
         self.kappa = kappa
 
 
@@ -175,14 +195,17 @@ class SphericalCubatureTransform(IntegrationRule):
         dim: input dimension d.
         std: scalar or d-vector input-noise standard deviation.
         covariance: full d x d input-noise covariance (alternative to ``std``).
+        bounds: optional 2 x d box; point coordinates leaving it are reset to the input's.
     """
 
-    def __init__(self, dim: int, std: StdLike = None, covariance: Optional[Tensor] = None) -> None:
+    def __init__(
+        self, dim: int, std: StdLike = None, covariance: Optional[Tensor] = None, bounds: Optional[Tensor] = None
+    ) -> None:
         factor = noise_cholesky(dim, std, covariance)
         spread = math.sqrt(dim) * factor.transpose(-1, -2)
         offsets = torch.cat([spread, -spread])
         weights = torch.full((2 * dim,), 1.0 / (2 * dim), dtype=factor.dtype)
-        super().__init__(offsets, weights)
+        super().__init__(offsets, weights, bounds)
 
 
 class MonteCarloTransform(IntegrationRule):
@@ -197,6 +220,7 @@ class MonteCarloTransform(IntegrationRule):
         covariance: full d x d input-noise covariance (alternative to ``std``).
         num_samples: N >= 1.
         seed: seed of the perturbations.
+        bounds: optional 2 x d box; point coordinates leaving it are reset to the input's.
     """
 
     def __init__(
@@ -206,6 +230,7 @@ class MonteCarloTransform(IntegrationRule):
         covariance: Optional[Tensor] = None,
         num_samples: int = 128,
         seed: int = 0,
+        bounds: Optional[Tensor] = None,
     ) -> None:
         if int(num_samples) < 1:
             raise ValueError(f"num_samples must be >= 1, got {num_samples}")
@@ -214,4 +239,4 @@ class MonteCarloTransform(IntegrationRule):
         normal = torch.randn(int(num_samples), dim, generator=generator, dtype=torch.float64).to(factor.dtype)
         offsets = normal @ factor.transpose(-1, -2)
         weights = torch.full((int(num_samples),), 1.0 / int(num_samples), dtype=factor.dtype)
-        super().__init__(offsets, weights)
+        super().__init__(offsets, weights, bounds)

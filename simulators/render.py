@@ -18,21 +18,57 @@ _CONTACT_COLOUR = np.array([220, 20, 60], dtype=np.uint8)
 _NORMAL_COLOUR = np.array([30, 90, 230], dtype=np.uint8)
 
 
-def camera_for(result, simulator, distance: float = 0.32) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A viewpoint that shows palm, fingers and object: ``(eye, target, up)``.
+_FOV_DEG = 40.0
+# Elevation of the viewing direction above the plane perpendicular to the approach: enough to see
+# the fingers wrap over the object's edge, little enough that the palm does not hide the contacts.
+_ELEVATION_DEG = 30.0
+# Rough half-thickness (m) of a finger link around its frame origin, for the framing radius.
+_LINK_MARGIN = 0.015
 
-    Looks at the palm from the side the thumb is on, raised towards the facet normal and turned
-    a little towards the fingers, so that neither the object nor the palm hides the contacts:
-    ``eye = target + distance · unit(0.9 n − 0.8 y_hand + 0.5 x_hand)``.
+
+def camera_for(result, simulator, distance: Optional[float] = None) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A viewpoint that frames hand and object and shows the contacts: ``(eye, target, up)``.
+
+    The camera looks at the midpoint of the object's box centre and the palm, from the side:
+    perpendicular to the approach direction (the facet normal ``n``), on the thumb's side so
+    that thumb and fingers are both in view, raised by ``_ELEVATION_DEG`` towards the world's up
+    (or towards ``n`` when the hand comes from above, where the side is the fingers' direction).
+    Looking along the approach instead puts the palm between camera and contacts.
+
+    Args:
+        result: the ``GraspResult`` to show (its hand pose; the simulator must be showing it for
+            the hand's link positions, as ``render_grasp`` ensures).
+        simulator: the ``PyBulletGraspSimulator`` that produced ``result``.
+        distance: camera distance (m); ``None`` fits the bounding sphere of the object and the
+            hand's links around the target into the field of view.
     """
     pose = np.asarray(result.hand_pose)
-    palm = pose @ simulator.hand.palm_frame.numpy()
     normal = simulator.pose.normal.numpy()
-    target = palm[:3, 3] - 0.03 * normal
-    direction = 0.9 * normal - 0.8 * pose[:3, 1] + 0.5 * pose[:3, 0]
-    eye = target + distance * direction / np.linalg.norm(direction)
-    up = pose[:3, 0] - (pose[:3, 0] @ direction) * direction / (direction @ direction)
-    return eye, target, up
+    palm = (pose @ simulator.hand.palm_frame.numpy())[:3, 3]
+    target = 0.5 * (palm + np.asarray(simulator.obb.center))
+    world_up = np.array([0.0, 0.0, 1.0])
+    from_above = abs(world_up @ normal) >= 0.9
+    if from_above:
+        side, lift = pose[:3, 0], normal
+    else:
+        side = np.cross(world_up, normal)
+        side = side if side @ pose[:3, 1] <= 0 else -side  # the thumb lies on hand -y
+        lift = world_up
+    side = side - (side @ normal) * normal
+    side /= np.linalg.norm(side)
+    elevation = np.radians(_ELEVATION_DEG)
+    direction = np.cos(elevation) * side + np.sin(elevation) * lift
+    direction /= np.linalg.norm(direction)
+    if distance is None:
+        cid = simulator.client
+        links = [p.getLinkState(simulator.hand_id, j, physicsClientId=cid)[4]
+                 for j in range(p.getNumJoints(simulator.hand_id, physicsClientId=cid))]
+        hand_radius = np.linalg.norm(np.array(links + [palm]) - target, axis=1).max() + _LINK_MARGIN
+        object_radius = np.linalg.norm(np.asarray(simulator.mesh.vertices) - target, axis=1).max()
+        distance = max(hand_radius, object_radius) / np.sin(np.radians(_FOV_DEG / 2))
+    eye = target + distance * direction
+    up = lift - (lift @ direction) * direction
+    return eye, target, up / np.linalg.norm(up)
 
 
 def _disc(image: np.ndarray, centre: Sequence[float], radius: int, colour: np.ndarray) -> None:
@@ -56,7 +92,7 @@ def _project(points: np.ndarray, view: Sequence[float], projection: Sequence[flo
 
 
 def render_grasp(simulator, result, path: os.PathLike, width: int = 480, height: int = 480,
-                 distance: float = 0.32, camera: Optional[Tuple[np.ndarray, np.ndarray, np.ndarray]] = None) -> str:
+                 distance: Optional[float] = None, camera: Optional[Tuple[np.ndarray, np.ndarray, np.ndarray]] = None) -> str:
     """Write a PNG of the hand in ``result``'s final configuration on ``simulator``'s object.
 
     Contacts are red discs with a short blue tick along their normal (object -> finger).
@@ -66,7 +102,7 @@ def render_grasp(simulator, result, path: os.PathLike, width: int = 480, height:
         result: a ``GraspResult``.
         path: output PNG file.
         width, height: image size in pixels.
-        distance: camera distance (m) from the grasp.
+        distance: camera distance (m) from the grasp (``None``: fit hand and object, see ``camera_for``).
         camera: optional ``(eye, target, up)`` overriding ``camera_for``.
 
     Returns:
@@ -81,7 +117,7 @@ def render_grasp(simulator, result, path: os.PathLike, width: int = 480, height:
     eye, target, up = camera if camera is not None else camera_for(result, simulator, distance)
     cid = simulator.client
     view = p.computeViewMatrix(eye.tolist(), target.tolist(), up.tolist(), physicsClientId=cid)
-    projection = p.computeProjectionMatrixFOV(40.0, width / height, 0.01, 2.0, physicsClientId=cid)
+    projection = p.computeProjectionMatrixFOV(_FOV_DEG, width / height, 0.01, 2.0, physicsClientId=cid)
     _, _, rgba, _, _ = p.getCameraImage(width, height, view, projection, renderer=p.ER_TINY_RENDERER,
                                         lightDirection=(eye - target).tolist(), shadow=0, physicsClientId=cid)
     image = np.ascontiguousarray(np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3])

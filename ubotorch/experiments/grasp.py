@@ -152,7 +152,8 @@ def figure_grasps(out_dir: Union[str, Path], run: Optional[int] = None) -> List[
         if not pairs:
             continue
         if run is None:
-            chosen = max(pairs, key=lambda r: finished["ubo"][r]["final"]["worst"] - finished["bo"][r]["final"]["worst"])
+            gain = {r: finished["ubo"][r]["final"]["worst"] - finished["bo"][r]["final"]["worst"] for r in pairs}
+            chosen = max(pairs, key=gain.get)
             how = f"run {chosen}: of {len(pairs)} pairs, the largest worst-case gain of UBO over BO"
         else:
             chosen, how = run, f"run {run}"
@@ -165,7 +166,8 @@ def figure_grasps(out_dir: Union[str, Path], run: Optional[int] = None) -> List[
                 ax.imshow(_crop(matplotlib.image.imread(picture)))
                 ax.set_axis_off()
                 figures = done["final"]
-                ax.set_title(f"{method.upper()} incumbent (dx, dy) = ({done['x_best'][0]:.3f}, {done['x_best'][1]:.3f})\n"
+                dx, dy = done["x_best"]
+                ax.set_title(f"{method.upper()} incumbent (dx, dy) = ({dx:.3f}, {dy:.3f})\n"
                              f"mean {figures['mean']:.3f}  worst {figures['worst']:.3f}  std {figures['std']:.3f}",
                              fontsize=9)
         simulator.close()
@@ -178,7 +180,8 @@ def figure_grasps(out_dir: Union[str, Path], run: Optional[int] = None) -> List[
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
     """Options of ``ubotorch reproduce grasp``."""
-    parser.add_argument("--objects", nargs="+", choices=OBJECTS, default=list(OBJECTS), help="objects (default: all four)")
+    parser.add_argument("--objects", nargs="+", choices=OBJECTS, default=list(OBJECTS),
+                        help="objects (default: all four)")
     parser.add_argument("--runs", type=int, default=30, help="paired runs per object (default: 30)")
     parser.add_argument("--workers", type=int, default=2, help="local worker processes (default: 2)")
     parser.add_argument("--out", default="results/grasp", help="output folder (default: results/grasp)")

@@ -32,6 +32,7 @@ __all__ = [
 ]
 
 # Options that define a run: a resumed run must use the same ones (--iters may grow).
+_BUILT_IN = ("bottle", "mug", "glass", "drill")  # simulators.OBJECT_NAMES, without importing PyBullet
 JOB_KEYS = ("object", "method", "dims", "facet", "thumb", "init", "input_noise", "metric", "seed")
 _OUTPUT_NOISE = 1e-4  # the paper's sigma_y (REFERENCE section 4)
 
@@ -189,7 +190,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--metric", choices=("simox", "ferrari-canny"), default="simox", help="grasp quality")
     parser.add_argument("--seed", type=int, default=0, help="seed of the run (default: 0)")
     parser.add_argument("--out", default=None, help="output folder (default: out/grasp-<object>-<method>)")
-    parser.add_argument("--resume", action="store_true", help="continue the run in --out")
+    parser.add_argument("--resume", action="store_true", help="continue the run in --out (starts one if there is none)")
     parser.add_argument("--robustness-samples", type=int, default=100,
                         help="noisy grasps for the final robustness check (default: 100)")
     parser.add_argument("--map-resolution", type=int, default=30,
@@ -198,9 +199,8 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 
 
 def _job(args: argparse.Namespace) -> Dict[str, Any]:
-    is_file = args.object not in ("bottle", "mug", "glass", "drill")
     return {
-        "object": os.path.abspath(args.object) if is_file else args.object, "method": args.method,
+        "object": args.object if args.object in _BUILT_IN else os.path.abspath(args.object), "method": args.method,
         "dims": args.dims, "facet": args.facet, "thumb": args.thumb, "init": args.init,
         "input_noise": args.input_noise, "metric": args.metric, "seed": args.seed,
     }
@@ -215,7 +215,8 @@ def _prepare_output(args: argparse.Namespace, job: Dict[str, Any]) -> Path:
                          "or --out for a new one")
     if args.resume and job_path.exists():
         previous = json.loads(job_path.read_text())
-        changed = [f"--{k.replace('_', '-')} {previous.get(k)!r} -> {job[k]!r}" for k in JOB_KEYS if previous.get(k) != job[k]]
+        changed = [f"--{k.replace('_', '-')} {previous.get(k)!r} -> {job[k]!r}"
+                   for k in JOB_KEYS if previous.get(k) != job[k]]
         if changed:
             raise SystemExit(f"ubotorch grasp: --resume with other options than the run in {out}: {', '.join(changed)}")
     return out
@@ -276,7 +277,7 @@ def main(args: argparse.Namespace) -> int:
         raise SystemExit("ubotorch grasp: needs --init >= 1, --iters >= 0, --robustness-samples >= 2, "
                          "--map-resolution >= 0")
     job = _job(args)
-    label = Path(args.object).stem if job["object"] != args.object else args.object
+    label = args.object if args.object in _BUILT_IN else Path(args.object).stem
     args.out = args.out or os.path.join("out", f"grasp-{label}-{args.method}")
     out = _prepare_output(args, job)
     objective = build_objective(args.object, args.dims, args.facet, args.thumb, args.metric)
@@ -316,7 +317,8 @@ def main(args: argparse.Namespace) -> int:
     x_chosen = result.x_best.tolist()
     x_best = max(observed, key=observed.get)
     with torch.no_grad():
-        uo = UnscentedOutcome(optimizer.model, optimizer.transform)(torch.tensor([x_chosen, list(x_best)]).unsqueeze(-2))
+        pair = torch.tensor([x_chosen, list(x_best)], dtype=torch.float64).unsqueeze(-2)
+        uo = UnscentedOutcome(optimizer.model, optimizer.transform)(pair)
     noisy = ZeroOnFailure(objective)
     # One seed for both: the two grasps meet the same pose errors.
     seed = derive_seed("grasp-job", args.seed, "robustness")
@@ -325,7 +327,8 @@ def main(args: argparse.Namespace) -> int:
     best = _describe(list(x_best), observed[x_best], float(uo[1]), **common)
     names = PARAM_NAMES[:args.dims]
 
-    title = f"{label}, {args.method.upper()}, facet {simulator.facet}, thumb {simulator.thumb}, σx = {args.input_noise:g}"
+    title = (f"{label}, {args.method.upper()}, facet {simulator.facet}, thumb {simulator.thumb}, "
+             f"σx = {args.input_noise:g}")
     plot_convergence(history, args.init, out / "convergence.png", title)
     render_grasp(simulator, simulator.grasp(x_chosen), out / "grasp.png")
     if args.dims == 2 and args.map_resolution > 0:

@@ -1,0 +1,170 @@
+"""``ubotorch grasp`` end to end through the CLI, at smoke size: files, resume after a kill, failures."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from ubotorch.cli import main as cli_main
+from ubotorch.experiments.grasp_job import expected_under_noise
+from ubotorch.experiments.runner import read_jsonl
+
+ROOT = Path(__file__).resolve().parents[2]
+# Small enough for seconds per run; the drill's wrench space builds fastest of the four objects.
+SMOKE = ["--init", "4", "--iters", "2", "--robustness-samples", "5", "--map-resolution", "6", "--quiet"]
+RESULT_KEYS = {"object", "method", "x_best", "hand_pose", "quality", "robustness", "best_observed", "evaluations",
+               "seconds"}
+
+
+def assert_real_png(path):
+    import matplotlib.image
+
+    data = Path(path).read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 2000, path
+    pixels = matplotlib.image.imread(path)
+    assert np.unique(pixels.reshape(-1, pixels.shape[-1]), axis=0).shape[0] > 20, f"{path} is (nearly) uniform"
+
+
+def evaluations(out):
+    return [(r["x"], r["y"]) for r in read_jsonl(out / "history.jsonl") if r["type"] == "evaluation"]
+
+
+@pytest.fixture(scope="module")
+def mesh_file(tmp_path_factory):
+    # A 6 x 4 x 10 cm box, about the size of the objects the iCub hand grasps.
+    path = tmp_path_factory.mktemp("mesh") / "box.stl"
+    trimesh.creation.box(extents=(0.06, 0.04, 0.10)).export(path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def drill_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("drill") / "out"
+    assert cli_main(["grasp", "--object", "drill", "--method", "ubo", *SMOKE, "--out", str(out)]) == 0
+    return out
+
+
+def test_builtin_object_writes_every_file(drill_run):
+    result = json.loads((drill_run / "result.json").read_text())
+    assert RESULT_KEYS <= set(result)
+    assert result["object"] == "drill" and result["method"] == "ubo" and result["evaluations"] == 6
+    assert set(result["robustness"]) >= {"mean", "worst", "std"} and result["robustness"]["samples"] == 5
+    assert set(result["best_observed"]) >= {"x", "hand_pose", "quality", "robustness", "predicted_uo"}
+    assert np.array(result["hand_pose"]).shape == (4, 4)
+    assert len(evaluations(drill_run)) == 6
+    for name in ("convergence.png", "grasp.png", "quality_map.png"):
+        assert_real_png(drill_run / name)
+
+
+def test_existing_history_needs_resume(drill_run):
+    with pytest.raises(SystemExit, match="--resume"):
+        cli_main(["grasp", "--object", "drill", *SMOKE, "--out", str(drill_run)])
+
+
+def test_resume_with_other_options_is_refused(drill_run):
+    with pytest.raises(SystemExit, match="--method"):
+        cli_main(["grasp", "--object", "drill", "--method", "bo", *SMOKE, "--out", str(drill_run), "--resume"])
+
+
+def test_mesh_file_in_three_dimensions(mesh_file, tmp_path, capsys):
+    out = tmp_path / "box"
+    args = ["grasp", "--object", str(mesh_file), "--method", "bo", "--dims", "3", *SMOKE, "--out", str(out)]
+    assert cli_main(args) == 0
+    result = json.loads((out / "result.json").read_text())
+    assert result["object"] == "box" and len(result["x_best"]) == 3
+    # BO's answer is its best observation.
+    assert result["x_best"] == result["best_observed"]["x"]
+    assert_real_png(out / "grasp.png")
+    assert not (out / "quality_map.png").exists(), "the map is for 2 dimensions only"
+    printed = capsys.readouterr().out
+    assert "best single observation" in printed and "worst over 5 grasps" in printed
+
+
+def test_bad_object_fails_before_any_simulation(tmp_path, monkeypatch):
+    from simulators.pybullet_sim import PyBulletGraspSimulator
+
+    def no_grasp(*args, **kwargs):
+        raise AssertionError("a grasp was simulated")
+
+    monkeypatch.setattr(PyBulletGraspSimulator, "grasp", no_grasp)
+    broken = tmp_path / "broken.stl"
+    broken.write_text("not a mesh")
+    open_surface = tmp_path / "open.stl"
+    box = trimesh.creation.box(extents=(0.05, 0.05, 0.05))
+    trimesh.Trimesh(box.vertices, box.faces[:-2]).export(open_surface)  # one side missing
+    for bad, message in ((tmp_path / "missing.stl", "not found"), (broken, "mesh"), (open_surface, "watertight")):
+        out = tmp_path / f"out-{bad.stem}"
+        with pytest.raises(SystemExit, match=message):
+            cli_main(["grasp", "--object", str(bad), *SMOKE, "--out", str(out)])
+        assert not (out / "history.jsonl").exists()
+
+
+def test_killed_run_resumes_to_the_same_evaluations(mesh_file, tmp_path):
+    args = ["grasp", "--object", str(mesh_file), "--init", "4", "--iters", "4", "--robustness-samples", "3",
+            "--map-resolution", "0", "--quiet"]
+    reference = tmp_path / "reference"
+    assert cli_main([*args, "--out", str(reference)]) == 0
+
+    killed = tmp_path / "killed"
+    env = {**os.environ, "PYTHONPATH": f"{ROOT}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+    process = subprocess.Popen([sys.executable, "-m", "ubotorch.cli", *args, "--out", str(killed)], env=env,
+                               cwd=ROOT, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    try:
+        # Kill during the BO iterations: after the initial design and one iteration.
+        while process.poll() is None and time.time() < deadline:
+            if (killed / "history.jsonl").exists() and len(evaluations(killed)) >= 5:
+                break
+            time.sleep(0.05)
+    finally:
+        os.killpg(process.pid, signal.SIGKILL)
+        process.wait()
+    assert 5 <= len(evaluations(killed)) < 8, "the run must be killed mid-way"
+    assert not (killed / "result.json").exists()
+    assert cli_main([*args, "--out", str(killed), "--resume"]) == 0
+    assert evaluations(killed) == evaluations(reference)
+    result, expected = (json.loads((d / "result.json").read_text()) for d in (killed, reference))
+    assert result["x_best"] == expected["x_best"] and result["robustness"] == expected["robustness"]
+
+
+def test_failed_simulation_is_recorded_and_the_run_goes_on(tmp_path, monkeypatch):
+    from simulators.pybullet_sim import PyBulletGraspSimulator
+
+    grasp, calls = PyBulletGraspSimulator.grasp, []
+
+    def flaky(self, params):
+        calls.append(1)
+        if len(calls) == 2:  # the second evaluation of the initial design
+            raise RuntimeError("injected simulator failure")
+        return grasp(self, params)
+
+    monkeypatch.setattr(PyBulletGraspSimulator, "grasp", flaky)
+    out = tmp_path / "flaky"
+    assert cli_main(["grasp", "--object", "drill", *SMOKE, "--map-resolution", "0", "--out", str(out)]) == 0
+    records = [r for r in read_jsonl(out / "history.jsonl") if r["type"] == "evaluation"]
+    assert len(records) == 6
+    failed = [r for r in records if r["failed"]]
+    assert len(failed) == 1 and failed[0]["index"] == 1 and "injected" in failed[0]["error"]
+    result = json.loads((out / "result.json").read_text())
+    assert result["evaluations"] == 6 and result["failed"] == [{"index": 1, "error": failed[0]["error"]}]
+
+
+def test_expected_under_noise_matches_monte_carlo():
+    rng = np.random.default_rng(0)
+    values = rng.random((8, 8))
+    std, n = 0.1, 8
+    expected = expected_under_noise(values, std)
+    # Monte Carlo of the protocol (reset to the query's coordinate outside [0, 1]) on the cell grid.
+    centre = np.array([(2 + 0.5) / n, (5 + 0.5) / n])  # dx of column 2, dy of row 5
+    samples = centre + std * rng.standard_normal((200_000, 2))
+    samples = np.where((samples < 0) | (samples > 1), centre, samples)
+    cells = np.minimum((samples * n).astype(int), n - 1)
+    assert expected[5, 2] == pytest.approx(values[cells[:, 1], cells[:, 0]].mean(), abs=5e-3)
+    assert np.allclose(expected_under_noise(values, 0.0), values)
+    assert np.allclose(expected_under_noise(np.ones((5, 7)), 0.2), 1.0)  # probabilities sum to one

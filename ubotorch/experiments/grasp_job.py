@@ -222,13 +222,13 @@ def _prepare_output(args: argparse.Namespace, job: Dict[str, Any]) -> Path:
     return out
 
 
-def _describe(x: List[float], observed: float, uo: float, simulator, noisy, std: float, samples: int,
+def _describe(x: List[float], observed: float, uo: float, objective, noisy, std: float, samples: int,
               seed: int) -> Dict[str, Any]:
     from scipy.spatial.transform import Rotation
 
     from ubotorch.evaluation import robustness
 
-    pose = simulator.hand_pose(x)
+    pose = objective.simulator.hand_pose(x)
     figures = robustness(noisy, torch.tensor(x, dtype=torch.float64), std, num_samples=samples, seed=seed)
     return {
         "x": [float(v) for v in x], "hand_pose": pose.tolist(), "quality": float(observed), "predicted_uo": uo,
@@ -281,7 +281,6 @@ def main(args: argparse.Namespace) -> int:
     args.out = args.out or os.path.join("out", f"grasp-{label}-{args.method}")
     out = _prepare_output(args, job)
     objective = build_objective(args.object, args.dims, args.facet, args.thumb, args.metric)
-    simulator = objective.simulator
     out.mkdir(parents=True, exist_ok=True)
     (out / "job.json").write_text(json.dumps(job, indent=2) + "\n")
     history_path = out / "history.jsonl"
@@ -322,11 +321,13 @@ def main(args: argparse.Namespace) -> int:
     noisy = ZeroOnFailure(objective)
     # One seed for both: the two grasps meet the same pose errors.
     seed = derive_seed("grasp-job", args.seed, "robustness")
-    common = dict(simulator=simulator, noisy=noisy, std=args.input_noise, samples=args.robustness_samples, seed=seed)
+    common = dict(objective=objective, noisy=noisy, std=args.input_noise, samples=args.robustness_samples, seed=seed)
     chosen = _describe(x_chosen, _quality_at(observed, x_chosen), float(uo[0]), **common)
     best = _describe(list(x_best), observed[x_best], float(uo[1]), **common)
     names = PARAM_NAMES[:args.dims]
 
+    # Read late: a PyBullet error (during the run or the checks) replaces it with a fresh one.
+    simulator = objective.simulator
     title = (f"{label}, {args.method.upper()}, facet {simulator.facet}, thumb {simulator.thumb}, "
              f"σx = {args.input_noise:g}")
     plot_convergence(history, args.init, out / "convergence.png", title)

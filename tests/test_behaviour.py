@@ -7,8 +7,9 @@ from ubotorch import BayesianOptimizer, RKHS
 
 def _incumbent(acquisition, incumbent, seed):
     f = RKHS()
+    # The authors' RKHS settings (REFERENCE section 2): fixed signal variance sigma_s = 3.93.
     opt = BayesianOptimizer(f.bounds, acquisition=acquisition, incumbent=incumbent, input_noise_std=0.01,
-                            n_init=5, seed=seed)
+                            n_init=5, seed=seed, signal_variance=3.93)
     return opt.run(f, 45, progress=False).x_best.item()
 
 

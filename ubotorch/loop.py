@@ -72,7 +72,9 @@ class BayesianOptimizer:
         n_init: number of Latin-hypercube initial points (>= 1).
         seed: seed of every random choice of the run.
         maximize: maximise (True) or minimise the objective.
-        noise: GP nugget (relative to the unit signal variance of the standardised outputs).
+        noise: GP nugget (relative to the signal variance, as in BayesOpt).
+        signal_variance: fixed GP signal variance in the objective's units (the authors'
+            ``sigma_s``); None uses the variance of the observations.
         log_path: JSON-lines log; every ``tell`` appends a line (see ``resume``).
         on_failure: an objective that raises or returns a non-finite value is recorded as a
             failure and then "raise" re-raises, "skip" leaves the point out of the model, and a
@@ -96,6 +98,7 @@ class BayesianOptimizer:
         seed: int = 0,
         maximize: bool = True,
         noise: float = 1e-6,
+        signal_variance: Optional[float] = None,
         log_path: Optional[Union[str, os.PathLike]] = None,
         on_failure: Union[str, float] = "raise",
         num_samples: int = 10,
@@ -127,6 +130,10 @@ class BayesianOptimizer:
             raise ValueError(f"noise must be a finite float >= 0, got {noise!r}")
         if not (on_failure in ("raise", "skip") or (isinstance(on_failure, (int, float)) and math.isfinite(on_failure))):
             raise ValueError(f"on_failure must be 'raise', 'skip' or a finite float, got {on_failure!r}")
+        if signal_variance is not None and not (
+            isinstance(signal_variance, (int, float)) and math.isfinite(signal_variance) and signal_variance > 0
+        ):
+            raise ValueError(f"signal_variance must be None or a finite float > 0, got {signal_variance!r}")
         if kernel not in _KERNELS:
             raise ValueError(f"kernel must be one of {sorted(_KERNELS)}, got {kernel!r}")
         if int(num_samples) < 1 or int(burn_in) < 0:
@@ -140,6 +147,7 @@ class BayesianOptimizer:
         self.seed = int(seed)
         self.maximize = bool(maximize)
         self.noise = float(noise)
+        self.signal_variance = None if signal_variance is None else float(signal_variance)
         self.on_failure = on_failure
         self.num_samples = int(num_samples)
         self.burn_in = int(burn_in)
@@ -350,6 +358,7 @@ class BayesianOptimizer:
             "seed": self.seed,
             "maximize": self.maximize,
             "noise": self.noise,
+            "signal_variance": self.signal_variance,
             "on_failure": self.on_failure,
             "num_samples": self.num_samples,
             "burn_in": self.burn_in,
@@ -427,9 +436,12 @@ class BayesianOptimizer:
     def _update_model_data(self) -> None:
         X, Y = torch.stack(self._X), torch.tensor(self._Y, dtype=torch.float64)
         if self.model is None:
-            self.model = GP(X, Y, noise=self.noise, kernel=_KERNELS[self.kernel](self.dim))
+            self.model = self._new_model(X, Y)
         else:
             self.model.set_train_data(X, Y)
+
+    def _new_model(self, X: Tensor, Y: Tensor) -> GP:
+        return GP(X, Y, noise=self.noise, kernel=_KERNELS[self.kernel](self.dim), signal_variance=self.signal_variance)
 
     def _current_model(self) -> GP:
         if self.model is None or self.model.train_X.shape[0] != len(self._X):
@@ -457,8 +469,7 @@ class BayesianOptimizer:
     def _restore_model(self, raw_lengthscales: List[List[float]], data_size: int) -> None:
         """Rebuild the GP on the first ``data_size`` points with the logged hyperparameter samples."""
         X, Y = self._X[:data_size], self._Y[:data_size]
-        self.model = GP(torch.stack(X), torch.tensor(Y, dtype=torch.float64), noise=self.noise,
-                        kernel=_KERNELS[self.kernel](self.dim))
+        self.model = self._new_model(torch.stack(X), torch.tensor(Y, dtype=torch.float64))
         raw = torch.tensor(raw_lengthscales, dtype=torch.float64)
         self.model.kernel.lengthscale = raw.exp()  # sets m
         with torch.no_grad():

@@ -223,3 +223,16 @@ def test_no_grad_lapack_path_equals_autograd_path(kernel_cls):
     with torch.no_grad():
         fast = dup.log_posterior_of(theta)
     torch.testing.assert_close(fast, dup.log_posterior_of(theta.clone().requires_grad_(True)).detach())
+
+
+def test_signal_variance_fixes_the_prior_spread_in_original_units():
+    X = torch.tensor([[0.1], [0.2], [0.3]], dtype=torch.float64)
+    Y = torch.tensor([10.0, 10.5, 9.0], dtype=torch.float64)
+    gp = GP(X, Y, signal_variance=4.0)
+    gp.kernel.lengthscale = torch.tensor([[0.05]], dtype=torch.float64)
+    mean, var = gp.posterior(torch.tensor([[5.0]], dtype=torch.float64))  # far from the data
+    assert var.item() == pytest.approx(4.0, rel=1e-9)  # the prior variance, whatever std(Y) is
+    assert mean.item() == pytest.approx(Y.mean().item(), rel=1e-9)
+    assert gp.outputscale == pytest.approx(4.0 / Y.std().item() ** 2)
+    with pytest.raises(ValueError, match="signal_variance"):
+        GP(X, Y, signal_variance=0.0)

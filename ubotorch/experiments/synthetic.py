@@ -17,10 +17,13 @@ from ubotorch.test_functions import RKHS, GaussianMixture
 
 __all__ = ["PROTOCOLS", "make_problem", "make_specs", "configure_parser", "main"]
 
-# REFERENCE section 4 (the paper's protocol) and section 2 (the authors' nugget per function).
+# REFERENCE section 4 (the paper's protocol) and section 2 (the authors' nugget and fixed signal
+# variance sigma_s per function). A fixed sigma_s matters: with the variance of the observations
+# instead, the GP's prior spread shrinks as samples pile up on the broad peak, and plain BO stops
+# exploring before it finds the narrow one.
 PROTOCOLS: Dict[str, Dict[str, float]] = {
-    "rkhs": {"n_init": 5, "n_iter": 45, "input_noise_std": 0.01, "noise": 1e-6},
-    "gmix": {"n_init": 30, "n_iter": 90, "input_noise_std": 0.1, "noise": 1e-10},
+    "rkhs": {"n_init": 5, "n_iter": 45, "input_noise_std": 0.01, "noise": 1e-6, "signal_variance": 3.93},
+    "gmix": {"n_init": 30, "n_iter": 90, "input_noise_std": 0.1, "noise": 1e-10, "signal_variance": 0.0642},
 }
 _FUNCTIONS = {"rkhs": (RKHS, "RKHS"), "gmix": (GaussianMixture, "G-Mix")}
 # Spelled out, not __name__: under ``python -m`` this module runs as __main__, which workers cannot import.
@@ -56,6 +59,7 @@ def make_specs(
     specs = []
     for name in functions:
         protocol = dict(PROTOCOLS[name])
+        loop_options = {"signal_variance": protocol.pop("signal_variance")}
         protocol["n_init"] = int(n_init if n_init is not None else protocol["n_init"])
         protocol["n_iter"] = int(n_iter if n_iter is not None else protocol["n_iter"])
         for run in range(runs):
@@ -70,6 +74,7 @@ def make_specs(
                         final_robustness_samples=100,
                         hyperparameters="mcmc",
                         base_seed=base_seed,
+                        loop_options=loop_options,
                         **protocol,
                     )
                 )

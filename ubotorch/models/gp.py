@@ -154,6 +154,9 @@ class GP(nn.Module):
         outputscale: fixed signal variance s on the standardised scale.
         lengthscale_prior: (loc, scale) of the Normal prior on each log-lengthscale,
             or None for a flat prior.
+        signal_variance: optional fixed signal variance in the ORIGINAL units of Y (the
+            authors' ``sigma_s``); it overrides ``outputscale`` with s = signal_variance /
+            std(Y)^2, so the prior spread no longer follows where the samples happen to lie.
     """
 
     def __init__(
@@ -164,6 +167,7 @@ class GP(nn.Module):
         kernel: Optional[StationaryKernel] = None,
         outputscale: float = 1.0,
         lengthscale_prior: Optional[Tuple[float, float]] = (0.0, 10.0),
+        signal_variance: Optional[float] = None,
     ):
         super().__init__()
         train_X, train_Y = _validate_train_data(train_X, train_Y)
@@ -178,6 +182,8 @@ class GP(nn.Module):
             raise ValueError(f"noise must be finite and >= 0, got {noise!r}")
         if not (math.isfinite(outputscale) and outputscale > 0):
             raise ValueError(f"outputscale must be finite and > 0, got {outputscale!r}")
+        if signal_variance is not None and not (math.isfinite(signal_variance) and signal_variance > 0):
+            raise ValueError(f"signal_variance must be finite and > 0, got {signal_variance!r}")
         if lengthscale_prior is not None:
             loc, scale = (float(v) for v in lengthscale_prior)
             if not (math.isfinite(loc) and math.isfinite(scale) and scale > 0):
@@ -185,7 +191,8 @@ class GP(nn.Module):
             lengthscale_prior = (loc, scale)
         self.kernel = kernel.to(dtype=train_X.dtype, device=train_X.device)
         self.noise = float(noise)
-        self.outputscale = float(outputscale)
+        self._outputscale = float(outputscale)
+        self.signal_variance = None if signal_variance is None else float(signal_variance)
         self.lengthscale_prior = lengthscale_prior
         self.register_buffer("train_X", train_X)
         self.register_buffer("train_Y", train_Y)
@@ -196,6 +203,13 @@ class GP(nn.Module):
     def dim(self) -> int:
         """Input dimension d."""
         return self.train_X.shape[-1]
+
+    @property
+    def outputscale(self) -> float:
+        """Signal variance s on the standardised scale (from ``signal_variance`` when that is set)."""
+        if self.signal_variance is None:
+            return self._outputscale
+        return self.signal_variance / float(self._train_state().std) ** 2
 
     @property
     def num_samples(self) -> int:

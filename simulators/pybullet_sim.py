@@ -82,6 +82,7 @@ class GraspResult:
         hand_pose: ``4 x 4`` hand base pose in the object frame.
         collided_at_approach: the open hand already intersects the object.
         params: the normalised parameters the grasp was made from.
+        object_mesh: the grasped object (shared, not copied), so the result alone can be rendered.
     """
 
     quality: float
@@ -94,6 +95,7 @@ class GraspResult:
     hand_pose: np.ndarray
     collided_at_approach: bool
     params: np.ndarray
+    object_mesh: Optional[trimesh.Trimesh] = None
 
 
 def resolve_object(obj: Union[str, os.PathLike, trimesh.Trimesh]):
@@ -347,16 +349,16 @@ class PyBulletGraspSimulator:
         params = np.asarray(torch.as_tensor(params, dtype=torch.float64).reshape(-1))
         if self.approach_collides():
             preset = self.synergy.preset.numpy().copy()
-            return GraspResult(0.0, 0.0, 0.0, False, 0, (), preset, pose, True, params)
+            return GraspResult(0.0, 0.0, 0.0, False, 0, (), preset, pose, True, params, self.mesh)
         _, joints = self.close_hand()
         contacts = tuple(self.contacts())
         if len(contacts) < 2:
-            return GraspResult(0.0, 0.0, 0.0, False, len(contacts), contacts, joints, pose, False, params)
+            return GraspResult(0.0, 0.0, 0.0, False, len(contacts), contacts, joints, pose, False, params, self.mesh)
         points = np.array([c.point for c in contacts])
         normals = np.array([c.normal for c in contacts])
         score = evaluate_grasp_quality(points, normals, self.wrench_space, metric=self.metric)
         return GraspResult(float(score.quality), float(score.epsilon), float(score.volume), bool(score.force_closure),
-                           len(contacts), contacts, joints, pose, False, params)
+                           len(contacts), contacts, joints, pose, False, params, self.mesh)
 
     def show(self, result: GraspResult) -> None:
         """Put the hand in the final configuration of ``result`` (for rendering or inspection)."""

@@ -43,7 +43,8 @@ def camera_for(result, simulator, distance: Optional[float] = None) -> Tuple[np.
             hand's links around the target into the field of view.
     """
     pose = np.asarray(result.hand_pose)
-    normal = simulator.pose.normal.numpy()
+    # The facet normal the hand came along: its palm faces the object, so n = -R a.
+    normal = -(pose[:3, :3] @ simulator.hand.approach_direction.detach().numpy())
     palm = (pose @ simulator.hand.palm_frame.numpy())[:3, 3]
     target = 0.5 * (palm + np.asarray(simulator.obb.center))
     world_up = np.array([0.0, 0.0, 1.0])
@@ -91,16 +92,17 @@ def _project(points: np.ndarray, view: Sequence[float], projection: Sequence[flo
     return np.c_[(ndc[:, 0] + 1.0) * 0.5 * width, (1.0 - ndc[:, 1]) * 0.5 * height]
 
 
-def render_grasp(simulator, result, path: os.PathLike, width: int = 480, height: int = 480,
+def render_grasp(result, path: os.PathLike, simulator=None, width: int = 480, height: int = 480,
                  distance: Optional[float] = None, camera: Optional[Tuple[np.ndarray, np.ndarray, np.ndarray]] = None) -> str:
-    """Write a PNG of the hand in ``result``'s final configuration on ``simulator``'s object.
+    """Write a PNG of the hand in ``result``'s final configuration on its object.
 
     Contacts are red discs with a short blue tick along their normal (object -> finger).
 
     Args:
-        simulator: the ``PyBulletGraspSimulator`` that produced ``result``.
         result: a ``GraspResult``.
         path: output PNG file.
+        simulator: the ``PyBulletGraspSimulator`` that produced ``result`` (reused); ``None``
+            builds a throw-away one on ``result.object_mesh`` (the pose and joints are in the result).
         width, height: image size in pixels.
         distance: camera distance (m) from the grasp (``None``: fit hand and object, see ``camera_for``).
         camera: optional ``(eye, target, up)`` overriding ``camera_for``.
@@ -113,6 +115,17 @@ def render_grasp(simulator, result, path: os.PathLike, width: int = 480, height:
     matplotlib.use("Agg", force=False)
     import matplotlib.image
 
+    if simulator is None:
+        if result.object_mesh is None:
+            raise ValueError("result has no object_mesh: pass the simulator that produced it")
+        from .pybullet_sim import PyBulletGraspSimulator
+
+        # Ferrari-Canny needs no object wrench space, so the throw-away simulator builds quickly.
+        owned = PyBulletGraspSimulator(result.object_mesh, metric="ferrari-canny")
+        try:
+            return render_grasp(result, path, owned, width, height, distance, camera)
+        finally:
+            owned.close()
     simulator.show(result)
     eye, target, up = camera if camera is not None else camera_for(result, simulator, distance)
     cid = simulator.client

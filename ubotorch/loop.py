@@ -264,12 +264,17 @@ class BayesianOptimizer:
         Returns:
             The ``Result``.
         """
+        from threadpoolctl import threadpool_limits
         from tqdm.auto import tqdm
 
         if not isinstance(n_iter, int) or n_iter < 0:
             raise ValueError(f"n_iter must be an int >= 0, got {n_iter!r}")
         total = self.n_init + n_iter
-        with tqdm(total=total, initial=min(self.num_evaluations, total), disable=not progress, desc="BO") as bar:
+        # The loop's matrices are small: a threaded BLAS spends more time waking threads than
+        # computing (L-BFGS-B steps ran 8x slower with OpenBLAS threads on a 2-core machine).
+        with threadpool_limits(limits=1, user_api="blas"), tqdm(
+            total=total, initial=min(self.num_evaluations, total), disable=not progress, desc="BO"
+        ) as bar:
             while self.num_evaluations < total:
                 x = self.ask()
                 try:

@@ -18,7 +18,7 @@ def simulator():
 
 def test_render_writes_png(simulator, tmp_path):
     result = simulator.grasp([0.5, 0.5])
-    path = render_grasp(simulator, result, tmp_path / "grasp.png", width=160, height=120)
+    path = render_grasp(result, tmp_path / "grasp.png", simulator=simulator, width=160, height=120)
     data = open(path, "rb").read()
     assert data[:8] == b"\x89PNG\r\n\x1a\n"
     width, height = struct.unpack(">II", data[16:24])
@@ -28,3 +28,12 @@ def test_render_writes_png(simulator, tmp_path):
     pixels = matplotlib.image.imread(path)
     assert pixels.shape[:2] == (120, 160)
     assert np.unique(pixels.reshape(-1, pixels.shape[-1]), axis=0).shape[0] > 20
+
+
+def test_render_from_the_result_alone_matches(simulator, tmp_path):
+    import matplotlib.image
+
+    result = simulator.grasp([0.5, 0.5])
+    with_simulator = render_grasp(result, tmp_path / "a.png", simulator=simulator, width=96, height=96)
+    alone = render_grasp(result, tmp_path / "b.png", width=96, height=96)
+    np.testing.assert_array_equal(matplotlib.image.imread(with_simulator), matplotlib.image.imread(alone))

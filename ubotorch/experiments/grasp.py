@@ -162,7 +162,7 @@ def figure_grasps(out_dir: Union[str, Path], run: Optional[int] = None) -> List[
         with tempfile.TemporaryDirectory() as scratch:
             for ax, method in zip(figure.subplots(1, 2), ("ubo", "bo")):
                 done = finished[method][chosen]
-                picture = render_grasp(simulator, simulator.grasp(done["x_best"]), Path(scratch) / f"{method}.png")
+                picture = render_grasp(simulator.grasp(done["x_best"]), Path(scratch) / f"{method}.png", simulator=simulator)
                 ax.imshow(_crop(matplotlib.image.imread(picture)))
                 ax.set_axis_off()
                 figures = done["final"]

@@ -331,7 +331,7 @@ def main(args: argparse.Namespace) -> int:
     title = (f"{label}, {args.method.upper()}, facet {simulator.facet}, thumb {simulator.thumb}, "
              f"σx = {args.input_noise:g}")
     plot_convergence(history, args.init, out / "convergence.png", title)
-    render_grasp(simulator, simulator.grasp(x_chosen), out / "grasp.png")
+    render_grasp(simulator.grasp(x_chosen), out / "grasp.png", simulator=simulator)
     if args.dims == 2 and args.map_resolution > 0:
         grid = (np.arange(args.map_resolution) + 0.5) / args.map_resolution
         values = np.array([[noisy(torch.tensor([dx, dy])) for dx in grid] for dy in grid])

@@ -71,7 +71,8 @@ def make_specs(
         base_seed: draws a different set of runs.
 
     Returns:
-        Specs ordered object by object, run by run, BO before UBO.
+        Specs ordered run by run, object by object, BO before UBO: a reproduction stopped part
+        way has the same number of finished pairs for every object.
     """
     protocol = dict(PROTOCOL)
     protocol["n_init"] = int(n_init if n_init is not None else protocol["n_init"])
@@ -89,8 +90,8 @@ def make_specs(
             loop_options={"on_failure": 0.0},
             **protocol,
         )
-        for name in objects
         for run in range(runs)
+        for name in objects
         for method in METHODS
     ]
 

@@ -344,7 +344,7 @@ class BayesianOptimizer:
             optimizer._replay(entry)
         fitted = [e for e in entries[1:] if e.get("raw_lengthscales") is not None]
         if fitted:
-            optimizer._restore_model(fitted[-1]["raw_lengthscales"], fitted[-1]["data_size"])
+            optimizer._restore_model(fitted[-1]["raw_lengthscales"])
         return optimizer
 
     # ----------------------------------------------------------------------------------------
@@ -394,7 +394,9 @@ class BayesianOptimizer:
 
     def _record(self, x_unit: Tensor, value: Optional[float], failed: bool, error: Optional[str]) -> Dict[str, Any]:
         index = self.num_evaluations
-        fit_seconds = self._refit(index) if (index + 1 >= self.n_init and self._Y and not (failed and self.on_failure == "skip")) else 0.0
+        # The model is fitted from the end of the initial design on, whenever the data changed.
+        data_changed = not (failed and self.on_failure == "skip")
+        fit_seconds = self._refit(index) if (index + 1 >= self.n_init and self._Y and data_changed) else 0.0
         sign = 1.0 if self.maximize else -1.0
         incumbent, incumbent_uo = None, None
         if self._Y:
@@ -419,7 +421,6 @@ class BayesianOptimizer:
             "lengthscales": None if self.model is None else self.model.kernel.lengthscale.tolist(),
             # the chain's exact state (log-lengthscales): exp/log round trips are not bit-exact
             "raw_lengthscales": None if self.model is None else self.model.kernel.raw_lengthscale.tolist(),
-            "data_size": None if self.model is None else int(self.model.train_X.shape[0]),
         }
         self._pending_acq_seconds = 0.0
         self.history.append(record)
@@ -471,16 +472,13 @@ class BayesianOptimizer:
             self._add_data(x_unit, float(self.on_failure))
         self.history.append(entry)
 
-    def _restore_model(self, raw_lengthscales: List[List[float]], data_size: int) -> None:
-        """Rebuild the GP on the first ``data_size`` points with the logged hyperparameter samples."""
-        X, Y = self._X[:data_size], self._Y[:data_size]
-        self.model = self._new_model(torch.stack(X), torch.tensor(Y, dtype=torch.float64))
+    def _restore_model(self, raw_lengthscales: List[List[float]]) -> None:
+        """Rebuild the GP with the last logged hyperparameter samples (every fit logs them)."""
+        self.model = self._new_model(torch.stack(self._X), torch.tensor(self._Y, dtype=torch.float64))
         raw = torch.tensor(raw_lengthscales, dtype=torch.float64)
         self.model.kernel.lengthscale = raw.exp()  # sets m
         with torch.no_grad():
             self.model.kernel.raw_lengthscale.copy_(raw)
-        if data_size < len(self._X):
-            self.model.set_train_data(torch.stack(self._X), torch.tensor(self._Y, dtype=torch.float64))
 
     def _write_line(self, entry: Dict[str, Any]) -> None:
         if self.log_path is None:

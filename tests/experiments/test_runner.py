@@ -13,7 +13,7 @@ import pytest
 import torch
 
 from ubotorch.cli import main as cli_main
-from ubotorch.experiments.runner import RunSpec, derive_seed, read_jsonl, run_all, run_one
+from ubotorch.experiments.runner import RunSpec, derive_seed, read_jsonl, run_all, run_one, update_experiment
 
 ROOT = Path(__file__).resolve().parents[2]
 SMOKE = ["--function", "rkhs", "--runs", "1", "--init", "3", "--iters", "3", "--workers", "1", "--quiet", "--no-report"]
@@ -90,6 +90,20 @@ def test_a_failed_run_does_not_stop_the_others(tmp_path):
     final = [r for r in read_jsonl(tmp_path / "runs" / "rkhs-bo-000.jsonl") if r["type"] == "robustness"]
     assert [(r["iteration"], r["samples"]) for r in final] == [(0, 20)]
     assert json.loads((tmp_path / "experiment.json").read_text())["sessions"][-1]["failed"] == 1
+
+
+def test_an_invocation_records_its_time_as_it_goes(tmp_path):
+    # Re-recording the same session replaces it, so a killed invocation keeps the time of
+    # its finished runs and the total counts each invocation once.
+    update_experiment(tmp_path, {}, {"started": 1.0, "wall_seconds": 60.0, "ended": True})
+    update_experiment(tmp_path, {}, {"started": 2.0, "wall_seconds": 10.0, "ended": False})
+    update_experiment(tmp_path, {}, {"started": 2.0, "wall_seconds": 30.0, "ended": False})
+    data = json.loads((tmp_path / "experiment.json").read_text())
+    assert [s["wall_seconds"] for s in data["sessions"]] == [60.0, 30.0]
+    assert data["wall_seconds"] == 90.0
+    run_all([_spec(), _spec(method="ubo")], tmp_path, workers=1, progress=False)
+    last = json.loads((tmp_path / "experiment.json").read_text())["sessions"]
+    assert len(last) == 3 and last[-1]["ended"] and last[-1]["done"] == 2
 
 
 def test_another_protocol_in_the_same_folder_is_refused(tmp_path):

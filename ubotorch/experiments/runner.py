@@ -362,13 +362,22 @@ def _ray_task(spec_dict: Dict[str, Any], files: Dict[str, bytes]) -> Tuple[Dict[
 def update_experiment(
     out_dir: Union[str, Path], problems: Dict[str, str], session: Optional[Dict[str, Any]] = None
 ) -> None:
-    """Record problems (name -> label, in order) and a finished session in ``experiment.json``."""
+    """Record problems (name -> label, in order) and a session in ``experiment.json``.
+
+    A session whose ``"started"`` matches a recorded one replaces it: an invocation re-records
+    itself after every finished run, so one that is killed still counts the time it spent.
+    """
     path = Path(out_dir) / "experiment.json"
     data = json.loads(path.read_text()) if path.exists() else {"problems": {}, "sessions": []}
     for name, label in problems.items():
         data["problems"].setdefault(name, label)
     if session is not None:
-        data["sessions"].append(session)
+        sessions = data["sessions"]
+        same = [i for i, s in enumerate(sessions) if "started" in session and s.get("started") == session["started"]]
+        if same:
+            sessions[same[0]] = session
+        else:
+            sessions.append(session)
     data["wall_seconds"] = sum(s["wall_seconds"] for s in data["sessions"])
     tmp = path.with_suffix(".tmp")
     tmp.write_text(json.dumps(data, indent=2))
@@ -478,9 +487,23 @@ def run_all(
     total = sum(s.evaluations for s in specs)
     eval_bar = tqdm(total=total, desc="evaluations", unit="eval", disable=not progress, position=1)
 
+    def record_session(ended: bool) -> None:
+        statuses = [o["status"] for o in outcomes.values()]
+        session = {
+            "started": started,
+            "wall_seconds": time.time() - started,
+            "workers": workers,
+            "backend": "ray" if ray_address is not None else ("pool" if workers > 1 else "serial"),
+            "ended": ended,  # False while running, and for ever if the invocation was killed
+            **{status: statuses.count(status) for status in ("done", "skipped", "failed")},
+        }
+        update_experiment(out_dir, {}, session)
+
     def on_outcome(spec: RunSpec, outcome: Dict[str, Any]) -> None:
         outcomes[spec.stem] = outcome
         run_bar.update(1)
+        if outcome["status"] != "skipped":
+            record_session(ended=False)
         if outcome["status"] == "failed":
             message = f"{spec.stem} failed: {outcome.get('error')}"
             logger.error(message)
@@ -505,13 +528,5 @@ def run_all(
     finally:
         run_bar.close()
         eval_bar.close()
-        statuses = [o["status"] for o in outcomes.values()]
-        session = {
-            "started": started,
-            "wall_seconds": time.time() - started,
-            "workers": workers,
-            "backend": "ray" if ray_address is not None else ("pool" if workers > 1 else "serial"),
-            **{status: statuses.count(status) for status in ("done", "skipped", "failed")},
-        }
-        update_experiment(out_dir, {}, session)
+        record_session(ended=True)
     return [outcomes[s.stem] for s in specs]

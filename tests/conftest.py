@@ -1,4 +1,5 @@
-"""Shared test setup: double precision by default, a non-interactive matplotlib backend."""
+"""Shared test setup: double precision by default, a non-interactive matplotlib backend, and a
+BoTorch twin of a ubotorch GP for cross-checks against an independent library."""
 import os
 
 import pytest
@@ -13,3 +14,37 @@ def _double_precision():
     torch.set_default_dtype(torch.float64)
     yield
     torch.set_default_dtype(previous)
+
+
+@pytest.fixture
+def botorch_twin():
+    """A BoTorch SingleTaskGP configured to be the same model as a ubotorch GP.
+
+    ubotorch standardises Y (ddof = 1) and uses the prior covariance s (C + σ² I) on that scale
+    with a zero mean; the twin is given the same standardised y, a zero mean, a Matérn-5/2 ARD
+    kernel scaled by s and Gaussian noise s σ². It predicts on the standardised scale, so the
+    fixture returns ``make(gp) -> (twin, y mean, y std)`` to map its outputs back.
+    """
+    pytest.importorskip("botorch")
+    return _botorch_twin
+
+
+def _botorch_twin(gp):
+    """(twin model, y mean, y std) for a ubotorch ``GP`` with a single lengthscale sample."""
+    from botorch.models import SingleTaskGP
+    from gpytorch.kernels import MaternKernel, ScaleKernel
+    from gpytorch.likelihoods import GaussianLikelihood
+    from gpytorch.means import ZeroMean
+
+    X, Y = gp.train_X, gp.train_Y
+    mean, std = Y.mean(), Y.std()
+    s = gp.outputscale
+    kernel = ScaleKernel(MaternKernel(nu=2.5, ard_num_dims=X.shape[-1]))
+    likelihood = GaussianLikelihood()
+    twin = SingleTaskGP(X, ((Y - mean) / std).unsqueeze(-1), likelihood=likelihood, covar_module=kernel,
+                        mean_module=ZeroMean(), outcome_transform=None, input_transform=None).to(X)
+    kernel.base_kernel.lengthscale = gp.kernel.lengthscale.detach().reshape(1, -1)
+    kernel.outputscale = s
+    likelihood.noise = s * gp.noise
+    twin.eval()
+    return twin, mean, std

@@ -120,3 +120,34 @@ def test_shape_errors_name_x():
         ExpectedImprovement(model, float("nan"))
     with pytest.raises(ValueError, match="beta"):
         UpperConfidenceBound(model, beta=-1.0)
+
+
+@pytest.mark.parametrize("maximize", [True, False])
+def test_equal_botorch_on_the_same_gp(botorch_twin, maximize):
+    # BoTorch's analytic acquisitions on a BoTorch twin of the GP (standardised scale): EI and
+    # the UCB offset scale with std(Y), PI does not.
+    from botorch import acquisition as bt
+
+    from ubotorch.models import GP
+
+    g = torch.Generator().manual_seed(3)
+    train_X = torch.rand(10, 2, generator=g)
+    gp = GP(train_X, torch.cos(6 * train_X).sum(-1) * 2.0 + 1.0, noise=1e-4)
+    gp.kernel.lengthscale = torch.tensor([[0.25, 0.4]])
+    twin, mean, std = botorch_twin(gp)
+    X = torch.rand(16, 1, 2, generator=g)
+    best_f = float(gp.train_Y.max() if maximize else gp.train_Y.min())
+    best_std = (best_f - mean) / std
+    with torch.no_grad():
+        pairs = [
+            (ExpectedImprovement(gp, best_f, maximize=maximize)(X),
+             std * bt.ExpectedImprovement(twin, best_std, maximize=maximize)(X)),
+            (LogExpectedImprovement(gp, best_f, maximize=maximize)(X),
+             std.log() + bt.LogExpectedImprovement(twin, best_std, maximize=maximize)(X)),
+            (ProbabilityOfImprovement(gp, best_f, maximize=maximize)(X),
+             bt.ProbabilityOfImprovement(twin, best_std, maximize=maximize)(X)),
+            (UpperConfidenceBound(gp, beta=2.5, maximize=maximize)(X),
+             (1 if maximize else -1) * mean + std * bt.UpperConfidenceBound(twin, beta=2.5, maximize=maximize)(X)),
+        ]
+    for ours, theirs in pairs:
+        np.testing.assert_allclose(ours.numpy(), theirs.numpy(), rtol=1e-6, atol=1e-10)

@@ -236,3 +236,18 @@ def test_signal_variance_fixes_the_prior_spread_in_original_units():
     assert gp.outputscale == pytest.approx(4.0 / Y.std().item() ** 2)
     with pytest.raises(ValueError, match="signal_variance"):
         GP(X, Y, signal_variance=0.0)
+
+
+def test_posterior_equals_botorch_single_task_gp(botorch_twin):
+    # An independent implementation (BoTorch / GPyTorch) of the same model.
+    X, Y = _data(n=15, d=3)
+    Xq = torch.rand(9, 3, generator=torch.Generator().manual_seed(5), dtype=DT)
+    gp = GP(X, Y, noise=1e-4, outputscale=1.7)
+    gp.kernel.lengthscale = torch.tensor([[0.3, 0.7, 1.9]], dtype=DT)
+    twin, mean, std = botorch_twin(gp)
+    posterior = twin.posterior(Xq, observation_noise=False)
+    mu, var = gp.posterior(Xq)
+    np.testing.assert_allclose(mu[0].detach().numpy(), (mean + std * posterior.mean.squeeze(-1)).detach().numpy(),
+                               rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(var[0].detach().numpy(), (std**2 * posterior.variance.squeeze(-1)).detach().numpy(),
+                               rtol=1e-6, atol=1e-10)

@@ -67,6 +67,23 @@ def test_closing_stops_before_collision(bottle):
     assert not any(point[8] < 0 for point in hits)
 
 
+def test_strided_closing_equals_single_fine_steps(bottle):
+    # The stride + bisection shortcut must stop every finger at the same fine step as Simox's
+    # one-step-at-a-time closing, on grasps that touch the bottle in many different ways.
+    single = PyBulletGraspSimulator("bottle", hand=bottle.hand)
+    single._stride = [1] * len(single._stride)
+    assert max(bottle._stride) > 1, "the shortcut must be in use for this test to mean anything"
+    points = np.random.default_rng(0).random((12, 2))
+    touching = 0
+    for x in points:
+        fast, slow = bottle.grasp(x), single.grasp(x)
+        np.testing.assert_array_equal(fast.joint_angles, slow.joint_angles)
+        assert fast.quality == slow.quality
+        touching += fast.num_contacts > 0
+    assert touching >= 6
+    single.close()
+
+
 def test_bad_arguments():
     with pytest.raises(ValueError, match="metric"):
         PyBulletGraspSimulator("bottle", metric="nope")

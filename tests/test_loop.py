@@ -43,6 +43,28 @@ def test_ask_tell_and_minimisation():
     assert result.Y.min().item() == pytest.approx(f(result.x_best).item())
 
 
+def test_constant_observations_explore_instead_of_drifting_to_corners():
+    # Zero everywhere but a disc the initial design misses (as when no grasp touches the
+    # object): EI on a flat GP would sit in the corners; the loop spreads its points instead.
+    centre = torch.tensor([0.72, 0.68])
+
+    def disc(x):
+        return float(torch.linalg.norm(x - centre) < 0.12)
+
+    opt = BayesianOptimizer(torch.tensor([[0.0, 0.0], [1.0, 1.0]]), n_init=4, seed=0, **FAST)
+    assert all(disc(x) == 0.0 for x in opt._init_design)
+    result = opt.run(disc, 16, progress=False)
+    phases = [r["phase"] for r in result.history[4:]]
+    first_hit = next(i for i, r in enumerate(result.history) if r["y"] == 1.0)
+    assert 4 <= first_hit < 20, "space-filling points must find the disc"
+    assert set(phases[: first_hit - 4 + 1]) == {"explore"} and set(phases[first_hit - 4 + 1:]) == {"bo"}
+    explored = torch.tensor([r["x_unit"] for r in result.history[: first_hit + 1]])
+    gaps = torch.pdist(explored)
+    assert gaps.min() > 0.1, "no point repeats or crowds another while exploring"
+    corners = sum(bool(((x == 0) | (x == 1)).all()) for x in explored)
+    assert corners <= 1
+
+
 def test_custom_acquisition_class():
     opt = BayesianOptimizer(RKHS.bounds, acquisition=ExpectedImprovement, n_init=3, seed=0, **FAST)
     result = opt.run(RKHS(), 2, progress=False)

@@ -19,7 +19,7 @@ import torch
 from torch import Tensor, nn
 
 from .acquisition import UnscentedOutcome, build_acquisition, get_acquisition
-from .design import latin_hypercube
+from .design import latin_hypercube, sobol
 from .models import GP, Matern52Kernel, RBFKernel, fit_map, sample_hyperparameters
 from .optim import check_bounds, optimize_acquisition
 from .unscented import UnscentedTransform
@@ -39,8 +39,10 @@ class Result:
             points, or the best observation, as the optimiser's ``incumbent`` rule says.
         X: n x d evaluated points that entered the model (user units).
         Y: n their values.
-        history: one dict per evaluation (failures included): index, phase, x, y, failed, error,
-            incumbent, incumbent_uo, best_observed, fit_seconds, acq_seconds, lengthscales.
+        history: one dict per evaluation (failures included): index, phase ("init", "bo", or
+            "explore" for a space-filling point while the data hold no information), x, y,
+            failed, error, incumbent, incumbent_uo, best_observed, fit_seconds, acq_seconds,
+            lengthscales.
     """
 
     x_best: Tensor
@@ -166,6 +168,7 @@ class BayesianOptimizer:
         self.history: List[Dict[str, Any]] = []
         self.model: Optional[GP] = None
         self._pending_acq_seconds = 0.0
+        self._pending_phase = "bo"  # how the point being evaluated was chosen (set by ask)
         self.log_path = None if log_path is None else os.fspath(log_path)
         if self.log_path is not None and not os.path.exists(self.log_path):
             self._write_line({"type": "config", "version": _FORMAT_VERSION, **self._config()})
@@ -180,16 +183,23 @@ class BayesianOptimizer:
     def ask(self) -> Tensor:
         """Next point to evaluate (user units): the LHS design first, then the acquisition's argmax.
 
+        While every value so far is equal or failed, the acquisition has nothing to work with; the
+        point is then the one of ``raw_samples`` Sobol candidates farthest from all points tried.
+
         Returns:
             d tensor.
         """
         index = self.num_evaluations
         start = time.perf_counter()
+        self._pending_phase = "bo"
         if index < self.n_init:
             x_unit = self._init_design[index]
-        elif not self._Y:  # every evaluation so far failed: nothing to model yet
-            generator = torch.Generator().manual_seed(_seed_for(self.seed, index, 1))
-            x_unit = torch.rand(self.dim, generator=generator, dtype=torch.float64)
+        elif not self._Y or max(self._Y) == min(self._Y):
+            # Nothing tells where to go: every evaluation failed, or all values are equal (no
+            # grasp touched the object). A GP on constant data goes flat and EI drifts to the
+            # corners, so look where nothing has been tried yet.
+            self._pending_phase = "explore"
+            x_unit = self._farthest_candidate(index)
         else:
             model = self._current_model()
             acquisition = build_acquisition(
@@ -209,6 +219,12 @@ class BayesianOptimizer:
             )
         self._pending_acq_seconds = time.perf_counter() - start
         return self._to_user(x_unit.detach())
+
+    def _farthest_candidate(self, index: int) -> Tensor:
+        """Of ``raw_samples`` scrambled Sobol points, the one farthest from every point tried (d)."""
+        candidates = sobol(self.raw_samples, self.dim, seed=_seed_for(self.seed, index, 1))
+        tried = torch.tensor([r["x_unit"] for r in self.history], dtype=torch.float64)
+        return candidates[torch.cdist(candidates, tried).min(dim=-1).values.argmax()]
 
     def tell(self, x: Tensor, y: Union[float, Tensor, None], error: Optional[str] = None) -> Dict[str, Any]:
         """Record an evaluation. A missing or non-finite ``y`` is a failure (see ``on_failure``).
@@ -407,7 +423,7 @@ class BayesianOptimizer:
         record = {
             "type": "evaluation",
             "index": index,
-            "phase": "init" if index < self.n_init else "bo",
+            "phase": self._pending_phase if index >= self.n_init else "init",
             "x": self._to_user(x_unit).tolist(),
             "x_unit": x_unit.tolist(),
             "y": value if (value is not None and math.isfinite(value)) else None,
@@ -422,7 +438,7 @@ class BayesianOptimizer:
             # the chain's exact state (log-lengthscales): exp/log round trips are not bit-exact
             "raw_lengthscales": None if self.model is None else self.model.kernel.raw_lengthscale.tolist(),
         }
-        self._pending_acq_seconds = 0.0
+        self._pending_acq_seconds, self._pending_phase = 0.0, "bo"
         self.history.append(record)
         self._write_line(record)
         return record

@@ -27,16 +27,20 @@ def main(out_dir: str = "results/grasp", resolution: int = 40) -> dict:
     grid = (np.arange(resolution) + 0.5) / resolution
     report = {}
     for name in json.loads((out_dir / "experiment.json").read_text())["problems"]:
-        answers = {}
+        answers, input_noise_std = {}, None
         for method in ("bo", "ubo"):
             for path in sorted((out_dir / "runs").glob(f"{name}-{method}-[0-9][0-9][0-9].jsonl")):
-                done = [r for r in read_jsonl(path) if r["type"] == "done"]
-                spec = read_jsonl(path)[0]["spec"]
+                records = read_jsonl(path)
+                done = [r for r in records if r["type"] == "done"]
                 if done:
+                    input_noise_std = records[0]["spec"]["input_noise_std"]
                     answers.setdefault(method, []).append((done[-1]["x_best"], done[-1]["final"]["mean"]))
+        if not answers:
+            print(f"{name:8s} no finished runs", flush=True)
+            continue
         quality = ZeroOnFailure(GraspObjective(name, dims=2))
         values = np.array([[quality(np.array([dx, dy])) for dx in grid] for dy in grid])
-        expected = expected_under_noise(values, spec["input_noise_std"])
+        expected = expected_under_noise(values, input_noise_std)
         row, column = np.unravel_index(expected.argmax(), expected.shape)
         optimum = [float(grid[column]), float(grid[row])]
         entry = {"robust_optimum": optimum, "robust_optimum_expected": float(expected.max()),

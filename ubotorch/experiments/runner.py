@@ -373,11 +373,12 @@ def update_experiment(
         data["problems"].setdefault(name, label)
     if session is not None:
         sessions = data["sessions"]
-        same = [i for i, s in enumerate(sessions) if "started" in session and s.get("started") == session["started"]]
-        if same:
-            sessions[same[0]] = session
-        else:
+        started = session.get("started")
+        same = next((i for i, s in enumerate(sessions) if started is not None and s.get("started") == started), None)
+        if same is None:
             sessions.append(session)
+        else:
+            sessions[same] = session
     data["wall_seconds"] = sum(s["wall_seconds"] for s in data["sessions"])
     tmp = path.with_suffix(".tmp")
     tmp.write_text(json.dumps(data, indent=2))

@@ -1,0 +1,39 @@
+"""The grasp landscapes of ``results/quality_maps/``: quality over each object's default facet.
+
+Usage: ``python benchmarks/quality_maps.py [OUT] [resolution]`` (defaults: ``results/quality_maps``,
+25). For bottle, mug, glass and drill it evaluates ``quality_map`` on the (dx, dy) grid of the
+placement ``GraspObjective`` uses by default, writes ``OUT/<object>.png`` and prints and writes
+``OUT/stats.json``: min, max, mean, the fraction of grasps with quality > 0, and the seconds the
+``resolution**2`` grasps took.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+from simulators import GraspObjective, quality_map
+
+OBJECTS = ("bottle", "glass", "mug", "drill")
+
+
+def main(out_dir: str = "results/quality_maps", resolution: int = 25) -> dict:
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    stats = {}
+    for name in OBJECTS:
+        simulator = GraspObjective(name, dims=2).simulator
+        start = time.perf_counter()
+        values, _ = quality_map(simulator, resolution, out_dir / f"{name}.png")
+        stats[name] = {"facet": simulator.facet, "min": float(values.min()), "max": float(values.max()),
+                       "mean": float(values.mean()), "fraction_positive": float((values > 0).mean()),
+                       f"seconds_{resolution ** 2}_grasps": round(time.perf_counter() - start, 1)}
+        print(name, json.dumps(stats[name]), flush=True)
+    (out_dir / "stats.json").write_text(json.dumps(stats, indent=2))
+    return stats
+
+
+if __name__ == "__main__":
+    main(*(sys.argv[1:2] or ["results/quality_maps"]), *(int(a) for a in sys.argv[2:3]))

@@ -7,7 +7,15 @@ from .analytic import (
     ProbabilityOfImprovement,
     UpperConfidenceBound,
 )
-from .registry import available_acquisitions, build_acquisition, get_acquisition, register_acquisition
+from .registry import (
+    available_acquisitions,
+    build_acquisition,
+    get_acquisition,
+    load_entry_point_plugins,
+    load_plugin,
+    register_acquisition,
+    unregister_acquisition,
+)
 from .unscented import (
     Unscented,
     UnscentedExpectedImprovement,
@@ -45,5 +53,8 @@ __all__ = [
     "available_acquisitions",
     "build_acquisition",
     "get_acquisition",
+    "load_entry_point_plugins",
+    "load_plugin",
     "register_acquisition",
+    "unregister_acquisition",
 ]

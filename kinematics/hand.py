@@ -235,14 +235,3 @@ class HandKinematics(nn.Module):
             tip[:, :3, 3] = link[:, :3, 3] + link[:, :3, :3] @ self.tip_offsets[i]
             result[finger] = tip
         return result
-
-    def palm_pose(self, base_pose: torch.Tensor) -> torch.Tensor:
-        """Palm frame in the world for given base poses: ``T_world_palm = T_world_base · T_base_palm``.
-
-        Args:
-            base_pose: ``B x 4 x 4`` hand base poses.
-
-        Returns:
-            ``B x 4 x 4`` palm frames.
-        """
-        return torch.as_tensor(base_pose, dtype=self.palm_offset.dtype) @ self.palm_offset

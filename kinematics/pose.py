@@ -14,6 +14,7 @@ from typing import Any, Optional
 
 import numpy as np
 import torch
+from pytorch_kinematics.transforms import euler_angles_to_matrix
 from torch import nn
 
 __all__ = ["GraspPose", "PARAM_NAMES", "facet_geometry"]
@@ -39,17 +40,6 @@ def facet_geometry(obb: Any, facet: int) -> dict:
     return {key: torch.tensor(np.array(get(key), dtype=np.float64)) for key in keys}
 
 
-def _rotations(angles: torch.Tensor) -> torch.Tensor:
-    """``Rx(a) · Ry(b) · Rz(c)`` for ``B x 3`` angles ``(a, b, c)``; returns ``B x 3 x 3``."""
-    c, s = torch.cos(angles), torch.sin(angles)
-    one, zero = torch.ones_like(c[:, 0]), torch.zeros_like(c[:, 0])
-    rx = torch.stack([one, zero, zero, zero, c[:, 0], -s[:, 0], zero, s[:, 0], c[:, 0]], -1)
-    ry = torch.stack([c[:, 1], zero, s[:, 1], zero, one, zero, -s[:, 1], zero, c[:, 1]], -1)
-    rz = torch.stack([c[:, 2], -s[:, 2], zero, s[:, 2], c[:, 2], zero, zero, zero, one], -1)
-    shape = (-1, 3, 3)
-    return rx.reshape(shape) @ ry.reshape(shape) @ rz.reshape(shape)
-
-
 class GraspPose(nn.Module):
     """Normalised parameters ``B x dims`` -> hand base poses ``B x 4 x 4`` in the object frame.
 
@@ -58,7 +48,9 @@ class GraspPose(nn.Module):
     ``p = c + (2dx−1)·h_u·u + (2dy−1)·h_v·v + (standoff + (2dz−1)·dz_range)·n``,
     ``R = R₀ · Rx(θx) Ry(θy) Rz(θz)`` with ``θ = (2r−1)·angle_range`` and
     ``R₀ = [(−t)×n, −t, n]`` (hand x, y, z axes: the palm, facing hand −z, looks into the facet and
-    the thumb, on hand −y, points along ``t``), and ``T_base = [R, p; 0, 1] · T_base_palm⁻¹``.
+    the thumb, on hand −y, points along ``t``), and ``T_base = [R, p; 0, 1] · T_base_grasp⁻¹``,
+    where the grasp centre ``T_base_grasp`` is the palm frame moved by ``(reach, lateral, 0)``
+    along hand x and y: the palm-skin point placed at ``(dx, dy)`` on the facet.
 
     Args:
         center, normal, u_axis, v_axis: facet centre and outward normal, in-plane axes (3,).
@@ -69,11 +61,14 @@ class GraspPose(nn.Module):
         standoff: distance (m) from the facet plane to the palm's skin at ``dz = 0.5``.
         dz_range: half range (m) of the stand-off change ``dz`` gives.
         angle_range: half range (rad) of the angles, π/4 as in the authors' code.
+        reach: grasp centre offset (m) from the palm centre along hand x (the fingers).
+        lateral: grasp centre offset (m) from the palm centre along hand y.
     """
 
     def __init__(self, center, normal, u_axis, v_axis, half_u: float, half_v: float,
                  palm_offset: torch.Tensor, thumb: int = 0, dims: int = 2, standoff: float = 0.02,
-                 dz_range: float = 0.02, angle_range: float = math.pi / 4) -> None:
+                 dz_range: float = 0.02, angle_range: float = math.pi / 4, reach: float = 0.0,
+                 lateral: float = 0.0) -> None:
         super().__init__()
         if isinstance(dims, bool) or not isinstance(dims, int) or not 2 <= dims <= 6:
             raise ValueError(f"dims must be an integer in 2..6, got {dims!r}")
@@ -94,7 +89,11 @@ class GraspPose(nn.Module):
         self.register_buffer("v_axis", v_axis)
         self.register_buffer("half_extents", as64([half_u, half_v]))
         self.register_buffer("rotation0", rotation)
-        self.register_buffer("palm_inverse", torch.linalg.inv(as64(palm_offset)))
+        grasp_frame = as64(palm_offset)
+        grasp_frame[0, 3] += reach
+        grasp_frame[1, 3] += lateral
+        self.reach, self.lateral = float(reach), float(lateral)
+        self.register_buffer("grasp_inverse", torch.linalg.inv(grasp_frame))
 
     @classmethod
     def from_obb(cls, obb: Any, facet: int = 0, thumb: int = 0, dims: int = 2,
@@ -128,16 +127,17 @@ class GraspPose(nn.Module):
         return torch.cat([params, pad], dim=1)
 
     def palm_poses(self, params: torch.Tensor) -> torch.Tensor:
-        """Palm frames ``B x 4 x 4`` in the object frame for params ``B x dims`` (formula above)."""
+        """Grasp-centre frames ``B x 4 x 4`` in the object frame for params ``B x dims``: ``[R, p; 0, 1]``
+        above (the palm frame itself when ``reach = lateral = 0``)."""
         full = 2.0 * self.full_params(params) - 1.0
         offset = (full[:, :1] * self.half_extents[0] * self.u_axis + full[:, 1:2] * self.half_extents[1] * self.v_axis
                   + (self.standoff + full[:, 2:3] * self.dz_range) * self.normal)
         poses = torch.zeros(full.shape[0], 4, 4, dtype=full.dtype, device=full.device)
-        poses[:, :3, :3] = self.rotation0 @ _rotations(full[:, 3:] * self.angle_range)
+        poses[:, :3, :3] = self.rotation0 @ euler_angles_to_matrix(full[:, 3:] * self.angle_range, "XYZ")
         poses[:, :3, 3] = self.center + offset
         poses[:, 3, 3] = 1.0
         return poses
 
     def forward(self, params: torch.Tensor) -> torch.Tensor:
-        """Hand base poses ``B x 4 x 4`` in the object frame: ``T_base = T_palm · T_base_palm⁻¹``."""
-        return self.palm_poses(params) @ self.palm_inverse
+        """Hand base poses ``B x 4 x 4`` in the object frame: ``T_base = T_grasp · T_base_grasp⁻¹``."""
+        return self.palm_poses(params) @ self.grasp_inverse

@@ -1,25 +1,16 @@
-"""Grasp simulation: objects, wrench-space quality (and the PyBullet simulator)."""
+"""Grasp simulation: object catalog, meshes, wrench-space quality and the PyBullet simulator.
 
-from simulators.objects import Facet, OBJECT_NAMES, OrientedBoundingBox, load_mesh, make_object
-from simulators.quality import (
-    METRICS,
-    GraspQuality,
-    ObjectWrenchSpace,
-    contact_wrenches,
-    evaluate_grasp_quality,
-    ferrari_canny,
-    grasp_volume,
-    object_wrench_space,
-    simox_quality,
-)
-from simulators.pybullet_sim import DEFAULT_PLACEMENT, Contact, GraspResult, PyBulletGraspSimulator
-from simulators.render import render_grasp
-from simulators.quality_map import quality_map, save_quality_map_png
-from simulators.objective import GraspObjective, GraspSimulationError
+Names are exported lazily (PEP 562), so ``import simulators.catalog`` (object names, placements)
+loads neither PyBullet nor trimesh; the first use of another name imports its module.
+"""
+
+from importlib import import_module
 
 __all__ = [
-    "Facet",
     "OBJECT_NAMES",
+    "Placement",
+    "default_placement",
+    "Facet",
     "OrientedBoundingBox",
     "load_mesh",
     "make_object",
@@ -32,13 +23,40 @@ __all__ = [
     "grasp_volume",
     "object_wrench_space",
     "simox_quality",
-    "DEFAULT_PLACEMENT",
     "Contact",
     "GraspResult",
     "PyBulletGraspSimulator",
     "render_grasp",
+    "quality_grid",
     "quality_map",
     "save_quality_map_png",
     "GraspObjective",
     "GraspSimulationError",
 ]
+
+# ``quality_map`` names both a submodule and its function: bound eagerly (the module is cheap:
+# NumPy only) so that importing the submodule first cannot shadow the function.
+from simulators.quality_map import quality_grid, quality_map, save_quality_map_png  # noqa: E402
+
+_MODULES = {
+    "catalog": ("OBJECT_NAMES", "Placement", "default_placement"),
+    "objects": ("Facet", "OrientedBoundingBox", "load_mesh", "make_object"),
+    "quality": ("METRICS", "GraspQuality", "ObjectWrenchSpace", "contact_wrenches", "evaluate_grasp_quality",
+                "ferrari_canny", "grasp_volume", "object_wrench_space", "simox_quality"),
+    "pybullet_sim": ("Contact", "GraspResult", "PyBulletGraspSimulator"),
+    "render": ("render_grasp",),
+    "objective": ("GraspObjective", "GraspSimulationError"),
+}
+_WHERE = {name: module for module, names in _MODULES.items() for name in names}
+
+
+def __getattr__(name: str):
+    if name not in _WHERE:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(import_module(f"{__name__}.{_WHERE[name]}"), name)
+    globals()[name] = value  # later look-ups skip this function
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

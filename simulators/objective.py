@@ -1,43 +1,56 @@
-"""The grasp simulator as a black-box objective for the optimiser: x in [0, 1]^dims -> quality."""
+"""The grasp simulator as a black-box objective for the optimiser: x in [0, 1]^dims -> quality.
+
+Recovery, not policy: a PyBullet error is retried once on a rebuilt client and a second one
+raises ``GraspSimulationError``. What a failure scores is the caller's choice
+(``ubotorch.evaluation.tolerant``).
+"""
 
 from __future__ import annotations
 
-from typing import Callable, Optional
+from typing import Optional
 
 import pybullet as p
 import torch
 
+from simulators.catalog import Placement
 from simulators.pybullet_sim import PyBulletGraspSimulator
 
 __all__ = ["GraspObjective", "GraspSimulationError"]
 
 
 class GraspSimulationError(RuntimeError):
-    """A grasp could not be simulated, even on a fresh PyBullet client (recorded as a failure)."""
+    """A grasp could not be simulated, even on a rebuilt PyBullet client."""
 
 
 class GraspObjective:
     """Callable grasp quality, robust enough for long optimisation runs.
 
-    ``f(x) = PyBulletGraspSimulator(...).grasp(x).quality``. A PyBullet error is retried once on a
-    freshly built simulator (new client); a second failure raises ``GraspSimulationError``.
+    ``f(x) = simulator.grasp(x).quality``. On a PyBullet error the simulator rebuilds its client
+    in place (``PyBulletGraspSimulator.connect``) and the grasp is retried once; a second failure
+    raises ``GraspSimulationError``. ``self.simulator`` is never replaced, so a reference to it
+    held elsewhere stays valid.
 
     Args:
         object: object name, mesh file or mesh (checked here, at construction).
-        dims, facet, thumb, metric: as ``PyBulletGraspSimulator`` (``None``: the object's default
-            placement, ``simulators.pybullet_sim.DEFAULT_PLACEMENT``).
-        simulator_factory: builds the simulator (the default passes the arguments above and
-            ``simulator_kwargs``); tests inject a failing one.
+        dims, placement, facet, thumb, metric: as ``PyBulletGraspSimulator`` (``None``: the
+            object's ``simulators.catalog.default_placement``).
+        simulator: an already built simulator to wrap instead (the other arguments are then
+            ignored and ``dims`` is the simulator's).
         **simulator_kwargs: further ``PyBulletGraspSimulator`` arguments.
+
+    Attributes:
+        simulator: the ``PyBulletGraspSimulator``.
+        failures: how many grasps needed the retry.
     """
 
-    def __init__(self, object="bottle", dims: int = 2, facet: Optional[int] = None, thumb: Optional[int] = None,
-                 metric: str = "simox", simulator_factory: Optional[Callable[[], PyBulletGraspSimulator]] = None,
-                 **simulator_kwargs) -> None:
-        self.dims = dims
-        self._factory = simulator_factory or (lambda: PyBulletGraspSimulator(
-            object, metric=metric, facet=facet, thumb=thumb, dims=dims, **simulator_kwargs))
-        self.simulator = self._factory()
+    def __init__(self, object="bottle", dims: int = 2, placement: Optional[Placement] = None,
+                 facet: Optional[int] = None, thumb: Optional[int] = None, metric: str = "simox",
+                 simulator: Optional[PyBulletGraspSimulator] = None, **simulator_kwargs) -> None:
+        if simulator is None:
+            simulator = PyBulletGraspSimulator(object, metric=metric, placement=placement, dims=dims, facet=facet,
+                                               thumb=thumb, **simulator_kwargs)
+        self.simulator = simulator
+        self.dims = simulator.dims
         self.failures = 0
 
     def _quality(self, x: torch.Tensor) -> float:
@@ -45,11 +58,11 @@ class GraspObjective:
             return float(self.simulator.grasp(x).quality)
         except p.error:
             self.failures += 1
-            self.simulator = self._factory()
-            try:
-                return float(self.simulator.grasp(x).quality)
-            except p.error as error:
-                raise GraspSimulationError(f"grasp at {x.tolist()} failed twice: {error}") from error
+        try:
+            self.simulator.connect()
+            return float(self.simulator.grasp(x).quality)
+        except p.error as error:
+            raise GraspSimulationError(f"grasp at {x.tolist()} failed twice: {error}") from error
 
     def __call__(self, x) -> float | torch.Tensor:
         """Quality at ``x`` of shape ``(dims,)`` (a float) or ``(B, dims)`` (a tensor of ``B``)."""

@@ -16,9 +16,9 @@ from typing import Dict, List, Sequence, Tuple
 import numpy as np
 import trimesh
 
-__all__ = ["OBJECT_NAMES", "make_object", "load_mesh", "Facet", "OrientedBoundingBox"]
+from simulators.catalog import OBJECT_NAMES
 
-OBJECT_NAMES = ("bottle", "mug", "glass", "drill")
+__all__ = ["OBJECT_NAMES", "make_object", "load_mesh", "Facet", "OrientedBoundingBox"]
 
 # Angular resolution of revolved objects: fine enough that the facetted wall is within
 # 0.2 % of the circle, coarse enough to keep PyBullet's triangle-mesh queries fast.
@@ -318,18 +318,17 @@ class OrientedBoundingBox:
         center: 3, box centre (midpoint of the extreme projections, not the vertex mean).
         axes: 3 x 3, columns are the unit box axes, right-handed.
         half_extents: 3, half sizes along the axes, descending.
-        vertex_mean: 3, mean of the mesh vertices (Simox's torque reference).
-        aabb_max_extent: Largest extent of the axis-aligned bounding box (Simox's torque length).
+
+    Simox's torque reference and length (vertex mean, largest axis-aligned extent) belong to the
+    quality metric: ``simulators.quality.ObjectWrenchSpace``.
     """
 
     center: np.ndarray
     axes: np.ndarray
     half_extents: np.ndarray
-    vertex_mean: np.ndarray
-    aabb_max_extent: float
 
     def __post_init__(self) -> None:
-        _freeze(self, ("center", "axes", "half_extents", "vertex_mean"))
+        _freeze(self, ("center", "axes", "half_extents"))
 
     @classmethod
     def from_mesh(cls, mesh: trimesh.Trimesh) -> "OrientedBoundingBox":
@@ -354,8 +353,7 @@ class OrientedBoundingBox:
         local = (points - mean) @ vectors
         low, high = local.min(axis=0), local.max(axis=0)
         center = mean + vectors @ (0.5 * (low + high))
-        aabb = float(np.ptp(points, axis=0).max())
-        return cls(center, vectors, 0.5 * (high - low), mean, aabb)
+        return cls(center, vectors, 0.5 * (high - low))
 
     def facet(self, i: int) -> Facet:
         """Facet ``i`` in the order +axis0, -axis0, +axis1, -axis1, +axis2, -axis2.

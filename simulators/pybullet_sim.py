@@ -27,22 +27,12 @@ import trimesh
 from scipy.spatial.transform import Rotation
 
 from kinematics import FINGERS, GraspPose, HandKinematics, PowerGrasp
-from simulators.quality import evaluate_grasp_quality, object_wrench_space
+from simulators.catalog import OBJECT_NAMES, Placement, default_placement
+from simulators.objects import OrientedBoundingBox, load_mesh, make_object
+from simulators.quality import GraspQuality, evaluate_grasp_quality, object_wrench_space
 
-__all__ = ["DEFAULT_PLACEMENT", "Contact", "GraspResult", "PyBulletGraspSimulator", "resolve_object"]
+__all__ = ["Contact", "GraspResult", "PyBulletGraspSimulator", "resolve_object"]
 
-#: Default placement, chosen so the default facets of the bottle and the glass show broad good
-#: regions next to sharp drops (see the report of issue 4 and ``tests/simulators``).
-DEFAULT_FACET = 0
-DEFAULT_THUMB = 0
-#: Per-object (facet, thumb, reach, lateral) used when not given; from a sweep over facets, thumbs,
-#: stand-offs, oppositions and reaches on 7 x 7 grids (the bottle's narrow side with the thumb
-#: across it, the glass from above its rim), reach and lateral then set so that the facet centre
-#: falls in the good region. Other objects use (DEFAULT_FACET, DEFAULT_THUMB, DEFAULT_REACH, 0).
-DEFAULT_PLACEMENT = {"bottle": (2, 1, 0.095, -0.024), "glass": (0, 0, 0.06, 0.0)}
-DEFAULT_STANDOFF = 0.005
-DEFAULT_OPPOSITION = 0.9
-DEFAULT_REACH = 0.06
 # Largest motion (m) of any finger point between two collision checks: below the thickness of
 # every phalanx (about 1 cm) and of the objects' walls plus a phalanx, so no collision is skipped.
 _STRIDE_TRAVEL = 0.006
@@ -105,8 +95,6 @@ def resolve_object(obj: Union[str, os.PathLike, trimesh.Trimesh]):
         ValueError: unknown name, or a mesh ``simulators.objects`` rejects.
         FileNotFoundError: a path that does not exist.
     """
-    from simulators.objects import OBJECT_NAMES, OrientedBoundingBox, load_mesh, make_object
-
     if isinstance(obj, trimesh.Trimesh):
         name, mesh = "mesh", obj
     elif isinstance(obj, str) and obj in OBJECT_NAMES:
@@ -125,56 +113,75 @@ def resolve_object(obj: Union[str, os.PathLike, trimesh.Trimesh]):
 class PyBulletGraspSimulator:
     """Simulated power grasps of the iCub left hand on one static object.
 
+    One grasp runs parameters -> hand pose (``GraspPose``, torch, once) -> PyBullet placement
+    (the only matrix-to-quaternion conversion, ``_set_hand``) -> closing (joint angles looked up
+    in the synergy table computed once per simulator) -> contacts -> quality.
+
     Args:
-        object: an object name (``simulators.objects.OBJECT_NAMES``), a mesh file or a mesh.
+        object: an object name (``simulators.catalog.OBJECT_NAMES``), a mesh file or a mesh.
         metric: ``"simox"`` or ``"ferrari-canny"`` (``simulators.quality``).
-        facet: OBB facet 0..5 the palm faces (default: ``DEFAULT_PLACEMENT`` of the object).
-        thumb: thumb direction 0..3 on that facet (default as ``facet``).
+        placement: where the hand goes (``None``: ``default_placement`` of the object's name).
         dims: number of pose parameters, 2..6 (``kinematics.GraspPose``).
-        standoff: palm-to-facet distance (m) at ``dz = 0.5``.
-        dz_range: half range (m) of ``dz``.
+        facet, thumb, reach, lateral, standoff, opposition, dz_range: overrides of the
+            placement's fields (``None``: keep), see ``simulators.catalog.Placement``.
         step: fine closing step (rad) of each finger's widest-range joint (Simox: 0.02).
         contact_distance: largest gap (m) counted as a contact at the final pose.
-        opposition: preset thumb opposition (rad) of the synergy.
-        reach: offset (m) along the fingers (hand x) from the palm centre to the point placed at
-            ``(dx, dy)`` on the facet (default from ``DEFAULT_PLACEMENT``).
-        lateral: offset (m) of that point along hand y (default from ``DEFAULT_PLACEMENT``).
         hand: a ``HandKinematics`` to share between simulators (one is built otherwise).
+
+    Raises:
+        ValueError: naming the argument (metric, step, contact_distance, object or a placement field).
     """
 
     def __init__(self, object: Union[str, os.PathLike, trimesh.Trimesh] = "bottle", metric: str = "simox",
-                 facet: Optional[int] = None, thumb: Optional[int] = None, dims: int = 2, standoff: float = DEFAULT_STANDOFF,
-                 dz_range: float = 0.02, step: float = 0.02, contact_distance: float = 0.003,
-                 opposition: float = DEFAULT_OPPOSITION, reach: Optional[float] = None,
-                 lateral: Optional[float] = None, hand: Optional[HandKinematics] = None) -> None:
+                 placement: Optional[Placement] = None, dims: int = 2, facet: Optional[int] = None,
+                 thumb: Optional[int] = None, *, reach: Optional[float] = None, lateral: Optional[float] = None,
+                 standoff: Optional[float] = None, opposition: Optional[float] = None,
+                 dz_range: Optional[float] = None, step: float = 0.02, contact_distance: float = 0.003,
+                 hand: Optional[HandKinematics] = None) -> None:
         if metric not in ("simox", "ferrari-canny"):
             raise ValueError(f"metric must be 'simox' or 'ferrari-canny', got {metric!r}")
-        if not step > 0 or not contact_distance >= 0:
-            raise ValueError("step must be positive and contact_distance non-negative")
+        if not step > 0:
+            raise ValueError(f"step must be positive, got {step!r}")
+        if not contact_distance >= 0:
+            raise ValueError(f"contact_distance must be non-negative, got {contact_distance!r}")
+        if placement is not None and not isinstance(placement, Placement):
+            raise ValueError(f"placement must be a simulators.catalog.Placement, got {type(placement).__name__}")
         self.object_name, self.mesh, self.obb = resolve_object(object)
-        default = DEFAULT_PLACEMENT.get(self.object_name, (DEFAULT_FACET, DEFAULT_THUMB, DEFAULT_REACH, 0.0))
-        facet, thumb, reach, lateral = (d if given is None else given
-                                        for d, given in zip(default, (facet, thumb, reach, lateral)))
-        self.metric, self.facet, self.thumb, self.dims = metric, facet, thumb, dims
+        base = placement if placement is not None else default_placement(self.object_name)
+        self.placement: Placement = base.override(facet=facet, thumb=thumb, reach=reach, lateral=lateral,
+                                                  standoff=standoff, opposition=opposition, dz_range=dz_range)
+        self.metric, self.dims = metric, dims
         self.step, self.contact_distance = float(step), float(contact_distance)
         self.hand = hand if hand is not None else HandKinematics()
-        self.synergy = PowerGrasp(self.hand, opposition=opposition)
-        # The hand is placed by its grasp centre: the palm-skin point ``reach`` metres from the palm
-        # centre towards the fingers (and ``lateral`` along hand y), above where thumb and fingers
-        # meet around an object.
-        placement = self.hand.palm_frame.clone()
-        placement[0, 3] += reach
-        placement[1, 3] += lateral
-        self.pose = GraspPose.from_obb(self.obb, facet=facet, thumb=thumb, dims=dims,
-                                       palm_offset=placement, standoff=standoff, dz_range=dz_range)
+        self.synergy = PowerGrasp(self.hand, opposition=self.placement.opposition)
+        where = self.placement
+        self.pose = GraspPose.from_obb(self.obb, facet=where.facet, thumb=where.thumb, dims=dims,
+                                       palm_offset=self.hand.palm_frame, standoff=where.standoff,
+                                       dz_range=where.dz_range, reach=where.reach, lateral=where.lateral)
         # The wrench space normaliser is built once per mesh (cached by simulators.quality).
         self.wrench_space = object_wrench_space(self.mesh)
+        self._open = self.synergy.preset.numpy().copy()
         self.client = -1
         self.connect()
+        self._setup_closing()
+
+    @property
+    def facet(self) -> int:
+        """The OBB facet the palm faces (``placement.facet``)."""
+        return self.placement.facet
+
+    @property
+    def thumb(self) -> int:
+        """The thumb direction on that facet (``placement.thumb``)."""
+        return self.placement.thumb
 
     # -- PyBullet world --------------------------------------------------------------------------
     def connect(self) -> None:
-        """(Re)create this simulator's own DIRECT client with the hand and the object in it."""
+        """(Re)create this simulator's own DIRECT client with the hand and the object in it.
+
+        Called again after a PyBullet error, it rebuilds the world in place: the simulator object
+        (and every reference to it) stays valid.
+        """
         if self.client >= 0:
             self.close()
         self.client = p.connect(p.DIRECT)
@@ -193,7 +200,6 @@ class PyBulletGraspSimulator:
                             for j in range(p.getNumJoints(self.hand_id, physicsClientId=cid))}
         self._link_index[self.hand.palm_link] = -1
         self._link_name = {index: name for name, index in self._link_index.items()}
-        self._setup_closing()
 
     def close(self) -> None:
         """Disconnect the client (idempotent; safe on a half-built simulator)."""
@@ -207,27 +213,42 @@ class PyBulletGraspSimulator:
     def __del__(self) -> None:
         self.close()
 
+    def _set_hand(self, pose: np.ndarray, joints: np.ndarray) -> None:
+        """The PyBullet boundary: base pose ``4 x 4`` -> position and ``[x, y, z, w]`` quaternion."""
+        quaternion = Rotation.from_matrix(pose[:3, :3]).as_quat().tolist()
+        p.resetBasePositionAndOrientation(self.hand_id, pose[:3, 3].tolist(), quaternion, physicsClientId=self.client)
+        p.resetJointStatesMultiDof(self.hand_id, list(range(len(joints))), [[q] for q in np.asarray(joints).tolist()],
+                                   physicsClientId=self.client)
+
     # -- closing ------------------------------------------------------------------------------------
     def _setup_closing(self) -> None:
-        """Per finger: its moving links, fine closure step ``Δc_f``, step count and speed bound."""
+        """Per finger: its moving links, closing table, step count and stride.
+
+        Fine step ``k`` of finger ``f`` is closure ``c = min(k Δc_f, 1)`` of that finger alone;
+        ``self._closures[f][k]`` is that closure, ``self._table[f][k]`` the synergy's joint angles
+        there (``PowerGrasp``, computed once here for every step) and ``self._states[f][k]`` the
+        finger's flexion joints as PyBullet takes them.
+        """
         joints = self.synergy.finger_joints()
         frames = self.hand(self.synergy.preset.reshape(1, -1))
-        # PyBullet numbers a joint's child link like the joint, in the same order as the chain.
-        self._finger_links: List[List[str]] = []
-        speeds, counts = [], []
-        delta = self.synergy.closure_step(self.step).tolist()
+        delta = self.synergy.closure_step(self.step)
         span = self.synergy.span.tolist()
-        for f, finger in enumerate(FINGERS):
-            links = [self._link_name[j] for j in joints[finger]]  # chain order: proximal first
-            self._finger_links.append(links)
-            speeds.append(_SPEED_SAFETY * self._speed_bound(links, [span[j] for j in joints[finger]], frames))
-            counts.append(int(math.ceil(1.0 / delta[f] - 1e-9)))
-        self._delta, self._speed, self._steps = delta, speeds, counts
-        self._stride = [max(1, int(_STRIDE_TRAVEL / (v * d))) for v, d in zip(speeds, delta)]
-        self._preset = self.synergy.preset.tolist()
-        self._span = span
+        # PyBullet numbers a joint's child link like the joint, in the same order as the chain.
         self._finger_joint_indices = [joints[f] for f in FINGERS]
+        self._finger_links: List[List[str]] = [[self._link_name[j] for j in joints[f]] for f in FINGERS]
         self._moving_links = [[self._link_index[name] for name in links] for links in self._finger_links]
+        self._steps, self._stride, self._closures, self._table, self._states = [], [], [], [], []
+        for f, links in enumerate(self._finger_links):
+            last = int(math.ceil(1.0 / float(delta[f]) - 1e-9))
+            closure = torch.zeros(last + 1, len(FINGERS), dtype=delta.dtype)
+            closure[:, f] = torch.clamp(torch.arange(last + 1, dtype=delta.dtype) * delta[f], max=1.0)
+            table = self.synergy(closure).numpy()
+            speed = _SPEED_SAFETY * self._speed_bound(links, [span[j] for j in joints[FINGERS[f]]], frames)
+            self._steps.append(last)
+            self._stride.append(max(1, int(_STRIDE_TRAVEL / (speed * float(delta[f])))))
+            self._closures.append(closure[:, f].numpy())
+            self._table.append(table)
+            self._states.append([[[q] for q in row] for row in table[:, self._finger_joint_indices[f]].tolist()])
 
     def _speed_bound(self, links: Sequence[str], spans: Sequence[float], frames: Dict[str, torch.Tensor]) -> float:
         """``v_f = Σ_j span_j · R_j``: bound on |dp/dc| for points of the finger's moving links.
@@ -244,18 +265,6 @@ class PyBulletGraspSimulator:
             total += spans[j] * reach
         return total
 
-    def _set_hand(self, base_pose: np.ndarray, joints: Sequence[float]) -> None:
-        cid = self.client
-        quaternion = Rotation.from_matrix(base_pose[:3, :3]).as_quat().tolist()  # [x, y, z, w]
-        p.resetBasePositionAndOrientation(self.hand_id, base_pose[:3, 3].tolist(), quaternion, physicsClientId=cid)
-        p.resetJointStatesMultiDof(self.hand_id, list(range(len(joints))), [[float(q)] for q in joints],
-                                   physicsClientId=cid)
-
-    def _set_fingers(self, joints: np.ndarray, fingers: Sequence[int]) -> None:
-        indices = [j for f in fingers for j in self._finger_joint_indices[f]]
-        p.resetJointStatesMultiDof(self.hand_id, indices, [[float(joints[j])] for j in indices],
-                                   physicsClientId=self.client)
-
     def _finger_collides(self, finger: int) -> bool:
         """Exact test: does a moving link of the finger penetrate the object's triangle mesh?"""
         for link in self._moving_links[finger]:
@@ -265,40 +274,38 @@ class PyBulletGraspSimulator:
                     return True
         return False
 
-    def _set_closure(self, finger: int, closure: float) -> None:
-        """Put finger ``finger``'s flexion joints at ``q = lower + closure · span``."""
-        indices = self._finger_joint_indices[finger]
-        values = [[self._preset[j] + closure * self._span[j]] for j in indices]
-        p.resetJointStatesMultiDof(self.hand_id, indices, values, physicsClientId=self.client)
+    def _set_step(self, finger: int, k: int) -> None:
+        """Put finger ``finger``'s flexion joints at its fine step ``k`` (``self._states``)."""
+        p.resetJointStatesMultiDof(self.hand_id, self._finger_joint_indices[finger], self._states[finger][k],
+                                   physicsClientId=self.client)
 
-    def _close_finger(self, finger: int) -> float:
-        """Close one finger from open until its first colliding fine step; return its closure.
+    def _close_finger(self, finger: int) -> int:
+        """Close one finger from open until its first colliding fine step; return its last free step.
 
-        Fine step ``k`` means ``c = min(k Δc, 1)``. Steps are tried ``stride`` at a time (at most
-        ``_STRIDE_TRAVEL`` of motion, less than any link's thickness, so no collision is jumped
-        over) and a colliding stride is bisected down to its first colliding fine step, which is
-        undone: the result equals stepping one fine step at a time.
+        Steps are tried ``stride`` at a time (at most ``_STRIDE_TRAVEL`` of motion, less than any
+        link's thickness, so no collision is jumped over) and a colliding stride is bisected down
+        to its first colliding fine step, which is undone: the result equals stepping one fine
+        step at a time.
         """
-        delta, last, stride = self._delta[finger], self._steps[finger], self._stride[finger]
+        last, stride = self._steps[finger], self._stride[finger]
         free = 0
         while free < last:
             trial = min(free + stride, last)
-            self._set_closure(finger, min(trial * delta, 1.0))
+            self._set_step(finger, trial)
             if not self._finger_collides(finger):
                 free = trial
                 continue
             colliding = trial
             while colliding - free > 1:
                 middle = (free + colliding) // 2
-                self._set_closure(finger, middle * delta)
+                self._set_step(finger, middle)
                 if self._finger_collides(finger):
                     colliding = middle
                 else:
                     free = middle
             break
-        closure = min(free * delta, 1.0)
-        self._set_closure(finger, closure)
-        return closure
+        self._set_step(finger, free)
+        return free
 
     def close_hand(self) -> Tuple[np.ndarray, np.ndarray]:
         """Close every finger (independently: each is checked against the object only).
@@ -306,8 +313,12 @@ class PyBulletGraspSimulator:
         Returns:
             ``(closure (4,), joint angles (11,))`` at the final, non-colliding pose.
         """
-        closure = np.array([self._close_finger(f) for f in range(len(FINGERS))])
-        joints = self.synergy(torch.as_tensor(closure, dtype=torch.float64).reshape(1, -1))[0].numpy()
+        closure, joints = np.zeros(len(FINGERS)), self._open.copy()
+        for f, indices in enumerate(self._finger_joint_indices):
+            steps = self._close_finger(f)
+            row = self._table[f][steps]
+            closure[f] = self._closures[f][steps]
+            joints[indices] = row[indices]
         return closure, joints
 
     def contacts(self) -> List[Contact]:
@@ -336,8 +347,19 @@ class PyBulletGraspSimulator:
     def place(self, params) -> np.ndarray:
         """Put the open hand at the pose of ``params``; returns that pose."""
         pose = self.hand_pose(params)
-        self._set_hand(pose, self.synergy.preset.tolist())
+        self._set_hand(pose, self._open)
         return pose
+
+    def _result(self, params: np.ndarray, pose: np.ndarray, joints: np.ndarray, contacts: Tuple[Contact, ...] = (),
+                score: Optional[GraspQuality] = None, collided: bool = False) -> GraspResult:
+        """The ``GraspResult``; without a ``score`` (no grasp) quality, epsilon and volume are 0."""
+        return GraspResult(
+            quality=0.0 if score is None else float(score.quality),
+            epsilon=0.0 if score is None else float(score.epsilon),
+            volume=0.0 if score is None else float(score.volume),
+            force_closure=False if score is None else bool(score.force_closure),
+            num_contacts=len(contacts), contacts=contacts, joint_angles=joints, hand_pose=pose,
+            collided_at_approach=collided, params=params, object_mesh=self.mesh)
 
     def grasp(self, params) -> GraspResult:
         """Simulate one grasp at normalised pose ``params`` in ``[0, 1]^dims``.
@@ -346,19 +368,17 @@ class PyBulletGraspSimulator:
             The ``GraspResult``; ``quality = 0`` on approach collision or < 2 contacts.
         """
         pose = self.place(params)
-        params = np.asarray(torch.as_tensor(params, dtype=torch.float64).reshape(-1))
+        params = torch.as_tensor(params, dtype=torch.float64).reshape(-1).numpy().copy()
         if self.approach_collides():
-            preset = self.synergy.preset.numpy().copy()
-            return GraspResult(0.0, 0.0, 0.0, False, 0, (), preset, pose, True, params, self.mesh)
+            return self._result(params, pose, self._open.copy(), collided=True)
         _, joints = self.close_hand()
         contacts = tuple(self.contacts())
         if len(contacts) < 2:
-            return GraspResult(0.0, 0.0, 0.0, False, len(contacts), contacts, joints, pose, False, params, self.mesh)
+            return self._result(params, pose, joints, contacts)
         points = np.array([c.point for c in contacts])
         normals = np.array([c.normal for c in contacts])
         score = evaluate_grasp_quality(points, normals, self.wrench_space, metric=self.metric)
-        return GraspResult(float(score.quality), float(score.epsilon), float(score.volume), bool(score.force_closure),
-                           len(contacts), contacts, joints, pose, False, params, self.mesh)
+        return self._result(params, pose, joints, contacts, score)
 
     def show(self, result: GraspResult) -> None:
         """Put the hand in the final configuration of ``result`` (for rendering or inspection)."""

@@ -27,17 +27,8 @@ from typing import Any, Dict, Optional, Tuple
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-__all__ = [
-    "GraspQuality",
-    "ObjectWrenchSpace",
-    "contact_wrenches",
-    "ferrari_canny",
-    "grasp_volume",
-    "simox_quality",
-    "object_wrench_space",
-    "evaluate_grasp_quality",
-    "METRICS",
-]
+__all__ = ["GraspQuality", "ObjectWrenchSpace", "contact_wrenches", "ferrari_canny", "grasp_volume",
+           "simox_quality", "object_wrench_space", "evaluate_grasp_quality", "METRICS"]
 
 METRICS = ("simox", "ferrari-canny")
 
@@ -118,16 +109,8 @@ def _default_tangents(inward: np.ndarray) -> np.ndarray:
     return helper
 
 
-def contact_wrenches(
-    points: Any,
-    normals: Any,
-    center: Any,
-    torque_scale: float,
-    mu: float = 0.35,
-    num_edges: int = 8,
-    *,
-    tangents: Any = None,
-) -> np.ndarray:
+def contact_wrenches(points: Any, normals: Any, center: Any, torque_scale: float, mu: float = 0.35,
+                     num_edges: int = 8, *, tangents: Any = None) -> np.ndarray:
     """Friction-cone edge wrenches of point contacts with friction.
 
     ``w = (f, s (p - c) x f)`` with ``f = (-n + mu (cos a t1 + sin a t2)) / sqrt(1 + mu^2)``,
@@ -202,16 +185,8 @@ def _origin_metrics(hull: Optional[ConvexHull]) -> Tuple[float, float, bool]:
     return (distance if closure else 0.0), float(hull.volume), bool(closure)
 
 
-def ferrari_canny(
-    points: Any,
-    normals: Any,
-    center: Any,
-    torque_scale: float,
-    mu: float = 0.35,
-    num_edges: int = 8,
-    *,
-    tangents: Any = None,
-) -> float:
+def ferrari_canny(points: Any, normals: Any, center: Any, torque_scale: float, mu: float = 0.35,
+                  num_edges: int = 8, *, tangents: Any = None) -> float:
     """Ferrari-Canny epsilon: radius of the largest origin-centred ball inside the wrench hull.
 
     ``eps = min_facets (-b_j)`` over the hull facets ``n_j . w + b_j = 0`` of
@@ -237,16 +212,8 @@ def ferrari_canny(
     return _origin_metrics(_hull(wrenches, None))[0]
 
 
-def grasp_volume(
-    points: Any,
-    normals: Any,
-    center: Any,
-    torque_scale: float,
-    mu: float = 0.35,
-    num_edges: int = 8,
-    *,
-    tangents: Any = None,
-) -> float:
+def grasp_volume(points: Any, normals: Any, center: Any, torque_scale: float, mu: float = 0.35,
+                 num_edges: int = 8, *, tangents: Any = None) -> float:
     """6-D volume of the convex hull of :func:`contact_wrenches` (0 if it does not span 6-D).
 
     Args and Raises are as for :func:`ferrari_canny`.
@@ -401,14 +368,8 @@ def simox_quality(points: Any, normals: Any, object_wrench_space: ObjectWrenchSp
     return GraspQuality(float(quality), epsilon, volume, closure, float(ratio))
 
 
-def evaluate_grasp_quality(
-    points: Any,
-    normals: Any,
-    mesh_or_ows: Any,
-    metric: str = "simox",
-    mu: float = 0.35,
-    num_edges: int = 8,
-) -> GraspQuality:
+def evaluate_grasp_quality(points: Any, normals: Any, mesh_or_ows: Any, metric: str = "simox", mu: float = 0.35,
+                           num_edges: int = 8) -> GraspQuality:
     """Single entry point for the simulator: scores contacts on a mesh with either metric.
 
     Args:

@@ -90,3 +90,15 @@ def test_bad_arguments(hand, kwargs, match):
 def test_bad_params(hand, params):
     with pytest.raises(ValueError, match="params"):
         _pose(hand)(torch.tensor(params, dtype=torch.float64))
+
+
+def test_reach_and_lateral_move_the_grasp_centre(hand):
+    plain, moved = _pose(hand, standoff=0.02), _pose(hand, standoff=0.02, reach=0.03, lateral=-0.01)
+    x = torch.tensor([0.3, 0.6], dtype=torch.float64)
+    # The grasp centre (palm centre + reach along hand x + lateral along hand y) goes where the
+    # palm centre goes without offsets; orientation is unchanged.
+    centre = moved(x)[0] @ hand.palm_frame @ torch.tensor([0.03, -0.01, 0.0, 1.0], dtype=torch.float64)
+    plain_palm = plain(x)[0] @ hand.palm_frame
+    assert torch.allclose(centre[:3], plain_palm[:3, 3], atol=1e-12)
+    assert torch.allclose(moved(x)[0, :3, :3], plain(x)[0, :3, :3], atol=1e-12)
+    assert (moved.reach, moved.lateral) == (0.03, -0.01)

@@ -1,23 +1,25 @@
-"""GraspObjective: values, retry on a fresh client, clear errors."""
+"""GraspObjective: values, in-place retry on a rebuilt client, clear errors."""
 
 import pybullet as p
 import pytest
 import torch
 
+from simulators.catalog import Placement
 from simulators.objective import GraspObjective, GraspSimulationError
 from simulators.pybullet_sim import PyBulletGraspSimulator
 
 
-class _Failing(PyBulletGraspSimulator):
-    """A simulator whose first ``failures`` grasps raise like a dead PyBullet server."""
+class _DeadAfterConnect(PyBulletGraspSimulator):
+    """A simulator whose every rebuilt client dies at once (a server that keeps crashing)."""
 
-    budget = {"left": 0}
+    def connect(self):
+        super().connect()
+        if getattr(self, "_setup_done", False):
+            p.disconnect(physicsClientId=self.client)
 
-    def grasp(self, params):
-        if self.budget["left"] > 0:
-            self.budget["left"] -= 1
-            raise p.error("Not connected to physics server.")
-        return super().grasp(params)
+    def _setup_closing(self):
+        super()._setup_closing()
+        self._setup_done = True
 
 
 @pytest.fixture(scope="module")
@@ -38,19 +40,34 @@ def test_value_and_batch(hand):
         objective(torch.zeros(3, dtype=torch.float64))
 
 
-def test_retry_on_fresh_client(hand):
-    _Failing.budget["left"] = 1
-    objective = GraspObjective(simulator_factory=lambda: _Failing("bottle", hand=hand))
-    first = objective.simulator
-    value = objective(torch.tensor([0.5, 0.5], dtype=torch.float64))
-    assert value > 0 and objective.failures == 1 and objective.simulator is not first
+def test_retry_rebuilds_the_client_in_place(hand):
+    objective = GraspObjective("bottle", hand=hand)
+    held = objective.simulator
+    x = torch.tensor([0.5, 0.5], dtype=torch.float64)
+    expected = objective(x)
+    p.disconnect(physicsClientId=held.client)  # the server dies under the objective
+    value = objective(x)
+    assert value == expected and objective.failures == 1
+    assert objective.simulator is held, "the retry must not swap the simulator"
+    # The reference held from before the failure works on the rebuilt client.
+    assert held.grasp(x).quality == expected
+    held.close()
 
 
 def test_second_failure_raises(hand):
-    _Failing.budget["left"] = 2
-    objective = GraspObjective(simulator_factory=lambda: _Failing("bottle", hand=hand))
-    with pytest.raises(GraspSimulationError):
+    simulator = _DeadAfterConnect("bottle", hand=hand)
+    objective = GraspObjective(simulator=simulator)
+    p.disconnect(physicsClientId=simulator.client)
+    with pytest.raises(GraspSimulationError, match="failed twice"):
         objective(torch.tensor([0.5, 0.5], dtype=torch.float64))
+    assert objective.failures == 1 and objective.simulator is simulator
+
+
+def test_placement_and_overrides(hand):
+    objective = GraspObjective("mug", placement=Placement(facet=2, thumb=1), thumb=3, hand=hand)
+    assert objective.simulator.placement == Placement(facet=2, thumb=3)
+    assert (objective.simulator.facet, objective.simulator.thumb) == (2, 3)
+    objective.simulator.close()
 
 
 def test_bad_object_fails_at_construction(tmp_path):

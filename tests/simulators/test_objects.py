@@ -59,8 +59,6 @@ def test_obb_contains_vertices_and_has_outward_facets(named_mesh):
     np.testing.assert_allclose(box.axes.T @ box.axes, np.eye(3), atol=1e-12)
     assert np.linalg.det(box.axes) == pytest.approx(1.0)
     assert np.all(np.diff(box.half_extents) <= 0)  # axis 0 is the longest
-    np.testing.assert_allclose(box.vertex_mean, mesh.vertices.mean(axis=0))
-    assert box.aabb_max_extent == pytest.approx(mesh.extents.max())
     for i, facet in enumerate(box.facets):
         k, sign = divmod(i, 2)
         np.testing.assert_allclose(facet.normal, (1 - 2 * sign) * box.axes[:, k], atol=1e-12)

@@ -89,3 +89,30 @@ def test_bad_arguments():
         PyBulletGraspSimulator("bottle", metric="nope")
     with pytest.raises(ValueError, match="object"):
         PyBulletGraspSimulator("teapot")
+
+
+def test_placement_defaults_and_overrides(bottle):
+    from simulators.catalog import Placement, default_placement
+
+    assert bottle.placement == default_placement("bottle")
+    assert (bottle.facet, bottle.thumb) == (2, 1)
+    other = PyBulletGraspSimulator(bottle.mesh, placement=Placement(facet=4, reach=0.05), standoff=0.01,
+                                   hand=bottle.hand)
+    assert other.placement == Placement(facet=4, reach=0.05, standoff=0.01)
+    assert other.object_name == "mesh" and (other.pose.standoff, other.pose.reach) == (0.01, 0.05)
+    other.close()
+    with pytest.raises(ValueError, match="placement"):
+        PyBulletGraspSimulator("bottle", placement=(2, 1, 0.095, -0.024), hand=bottle.hand)
+    with pytest.raises(ValueError, match="facet"):
+        PyBulletGraspSimulator("bottle", facet=7, hand=bottle.hand)
+
+
+def test_no_grasp_results_are_complete(bottle):
+    far = PyBulletGraspSimulator("bottle", standoff=0.3, hand=bottle.hand)
+    result = far.grasp([0.2, 0.7])
+    far.close()
+    assert result.object_mesh is far.mesh
+    assert (result.quality, result.epsilon, result.volume, result.force_closure) == (0.0, 0.0, 0.0, False)
+    assert result.contacts == () and result.num_contacts == 0 and not result.collided_at_approach
+    np.testing.assert_array_equal(result.params, [0.2, 0.7])
+    assert result.hand_pose.shape == (4, 4) and result.joint_angles.shape == (11,)

@@ -1,0 +1,57 @@
+"""The tutorial notebooks: each runs top to bottom in smoke mode, and the committed copies are
+executed, error-free and small.
+
+``SMOKE_TEST=1`` makes a notebook use small budgets through the same code path. The kernel runs
+in a temporary directory, so a notebook that writes files relative to its working directory
+cannot touch the repository. Needs the tutorials extra (``pip install -e ".[tutorials]"``).
+"""
+import json
+from pathlib import Path
+
+import pytest
+
+TUTORIALS = Path(__file__).resolve().parents[1] / "tutorials"
+NOTEBOOKS = sorted(TUTORIALS.glob("*.ipynb"))
+IDS = [path.name for path in NOTEBOOKS]
+CELL_TIMEOUT_S = 300
+MAX_BYTES = 1_500_000
+
+
+def test_there_are_tutorials():
+    assert NOTEBOOKS, f"no notebooks found in {TUTORIALS}"
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=IDS)
+def test_committed_notebook_is_executed_and_small(path):
+    notebook = json.loads(path.read_text(encoding="utf-8"))
+    code = [cell for cell in notebook["cells"] if cell["cell_type"] == "code"]
+    assert code, f"{path.name} has no code cell"
+    unexecuted = [i for i, cell in enumerate(code) if cell.get("execution_count") is None]
+    assert not unexecuted, f"{path.name}: code cells {unexecuted} have no outputs committed (execute it in full first)"
+    errors = [i for i, cell in enumerate(code) for out in cell.get("outputs", []) if out.get("output_type") == "error"]
+    assert not errors, f"{path.name}: code cells {errors} have an error output committed"
+    assert path.stat().st_size < MAX_BYTES, f"{path.name} is {path.stat().st_size} bytes (limit {MAX_BYTES})"
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=IDS)
+def test_notebook_runs_in_smoke_mode(path, tmp_path, monkeypatch):
+    reason = 'the tutorials extra is not installed (pip install -e ".[tutorials]")'
+    nbformat = pytest.importorskip("nbformat", reason=reason)
+    nbclient = pytest.importorskip("nbclient", reason=reason)
+    pytest.importorskip("ipykernel", reason=reason)
+
+    monkeypatch.setenv("SMOKE_TEST", "1")  # the kernel inherits this process's environment
+    monkeypatch.setenv("MPLBACKEND", "Agg")  # no display needed; figures are still drawn
+    before = sorted(p.relative_to(TUTORIALS) for p in TUTORIALS.rglob("*"))
+    notebook = nbformat.read(path, as_version=4)
+    client = nbclient.NotebookClient(
+        notebook,
+        timeout=CELL_TIMEOUT_S,
+        kernel_name="python3",
+        resources={"metadata": {"path": str(tmp_path)}},  # the kernel's working directory
+    )
+    try:
+        client.execute()
+    except nbclient.exceptions.CellExecutionError as error:
+        pytest.fail(f"{path.name} failed in smoke mode:\n{error}", pytrace=False)
+    assert sorted(p.relative_to(TUTORIALS) for p in TUTORIALS.rglob("*")) == before, f"{path.name} wrote into tutorials/"

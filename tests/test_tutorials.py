@@ -17,6 +17,11 @@ CELL_TIMEOUT_S = 300
 MAX_BYTES = 1_500_000
 
 
+def _tree():
+    """The files under tutorials/, bytecode caches aside (a notebook may import a module from there)."""
+    return sorted(p.relative_to(TUTORIALS) for p in TUTORIALS.rglob("*") if "__pycache__" not in p.parts)
+
+
 def test_there_are_tutorials():
     assert NOTEBOOKS, f"no notebooks found in {TUTORIALS}"
 
@@ -42,7 +47,7 @@ def test_notebook_runs_in_smoke_mode(path, tmp_path, monkeypatch):
 
     monkeypatch.setenv("SMOKE_TEST", "1")  # the kernel inherits this process's environment
     monkeypatch.setenv("MPLBACKEND", "Agg")  # no display needed; figures are still drawn
-    before = sorted(p.relative_to(TUTORIALS) for p in TUTORIALS.rglob("*"))
+    before = _tree()
     notebook = nbformat.read(path, as_version=4)
     client = nbclient.NotebookClient(
         notebook,
@@ -54,4 +59,4 @@ def test_notebook_runs_in_smoke_mode(path, tmp_path, monkeypatch):
         client.execute()
     except nbclient.exceptions.CellExecutionError as error:
         pytest.fail(f"{path.name} failed in smoke mode:\n{error}", pytrace=False)
-    assert sorted(p.relative_to(TUTORIALS) for p in TUTORIALS.rglob("*")) == before, f"{path.name} wrote into tutorials/"
+    assert _tree() == before, f"{path.name} wrote into tutorials/"

@@ -1,5 +1,8 @@
+import math
+
 import pytest
 import torch
+from scipy import stats
 
 from ubotorch.evaluation import perturb, robustness
 
@@ -36,3 +39,33 @@ def test_bad_input():
         perturb(torch.tensor([float("nan")]), 0.1, 10)
     with pytest.raises(ValueError, match="non-finite"):
         robustness(lambda x: float("nan"), torch.tensor([0.5]), 0.1, num_samples=3)
+
+
+def _reset_closed_form(x, std, upper=1.0):
+    """Mean and std of X = x + eps, eps ~ N(0, std^2), with X reset to x where it passes ``upper``
+    (the lower bound far away): X = x + eps 1(eps <= c), c = upper - x."""
+    b = (upper - x) / std
+    pdf, cdf = stats.norm.pdf(b), stats.norm.cdf(b)
+    mean = x - std * pdf
+    second = std**2 * (cdf - b * pdf)  # E[(eps 1(eps <= c))^2]
+    return mean, math.sqrt(second - (std * pdf) ** 2)
+
+
+def test_reset_to_the_query_not_clamped_to_the_bound():
+    # Near the upper bound "reset to the query's coordinate" and "clamp to the bound" differ:
+    # a sample that leaves [0, 1] sits at 0.99 (reset) or at 1.0 (clamp).
+    x, std, n = torch.tensor([0.99, 0.5]), 0.05, 20_000
+    samples = perturb(x, std, n, seed=1)
+    reset = samples[:, 0] == 0.99
+    p_leave = 1.0 - stats.norm.cdf(0.01 / std)  # P(eps > 0.01) = 0.4207
+    assert abs(reset.double().mean().item() - p_leave) < 5 * math.sqrt(p_leave * (1 - p_leave) / n)
+    assert not (samples[:, 0] == 1.0).any() and samples[:, 0].max() <= 1.0
+    # Only the coordinate that left is reset; the other keeps its perturbation.
+    assert (samples[reset, 1] != 0.5).all()
+    # The robustness of f(x) = x0: closed form of the reset rule; a clamp's mean is higher by
+    # 0.01 * P(leave) = 4.2e-3, about 20 standard errors.
+    out = robustness(lambda s: s[0], x, std, num_samples=n, seed=1)
+    mean, sd = _reset_closed_form(0.99, std)
+    assert out["mean"] == pytest.approx(mean, abs=4 * sd / math.sqrt(n))
+    assert out["std"] == pytest.approx(sd, rel=0.03)
+    assert out["worst"] < 0.99 - 3 * std

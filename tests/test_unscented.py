@@ -154,3 +154,28 @@ def test_bounds_reset_coordinates_to_the_input():
     torch.testing.assert_close(points[2], torch.tensor([0.95, 0.5 + 0.1 * math.sqrt(3.0)]))
     with pytest.raises(ValueError, match="bounds"):
         UnscentedTransform(2, std=0.1, bounds=torch.tensor([[0.0, 1.0], [1.0, 0.0]]))
+
+
+def _assert_julier_default(ut, d, std):
+    """Weights and offsets of kappa = 3 - d written from the formula: d + kappa = 3 for every d."""
+    kappa, spread = 3.0 - d, math.sqrt(3.0)
+    side = 1.0 / (2.0 * 3.0)  # 1 / (2 (d + kappa)) = 1/6
+    expected_weights = torch.tensor([kappa / 3.0] + [side] * (2 * d))
+    torch.testing.assert_close(ut.weights, expected_weights, rtol=0, atol=1e-15)
+    eye = torch.eye(d)
+    expected_offsets = torch.cat([torch.zeros(1, d), spread * std * eye, -spread * std * eye])
+    torch.testing.assert_close(ut.offsets, expected_offsets, rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("d, centre_weight", [(1, 2 / 3), (2, 1 / 3), (3, 0.0), (6, -1.0)])
+def test_default_kappa_is_three_minus_d(d, centre_weight):
+    # d = 1 is the RKHS case (kappa = 2, the 3-point Gauss-Hermite rule); d = 6 has w0 = -1.
+    std = torch.linspace(0.05, 0.1, d)
+    ut = UnscentedTransform(d, std=std)
+    assert ut.kappa == 3.0 - d and ut.weights[0].item() == pytest.approx(centre_weight, abs=1e-15)
+    _assert_julier_default(ut, d, std)
+    # The check rejects a constant kappa (1, or 0) wherever it differs from 3 - d.
+    for constant in (1.0, 0.0):
+        if constant != 3.0 - d:
+            with pytest.raises(AssertionError):
+                _assert_julier_default(UnscentedTransform(d, std=std, kappa=constant), d, std)

@@ -16,6 +16,7 @@ from .analytic import ExpectedImprovement, LogExpectedImprovement, UpperConfiden
 
 __all__ = [
     "Unscented",
+    "log_weighted_sum",
     "UnscentedOutcome",
     "UnscentedExpectedImprovement",
     "UnscentedLogExpectedImprovement",
@@ -107,8 +108,44 @@ class UnscentedExpectedImprovement(Unscented):
         super().__init__(ExpectedImprovement(model, best_f, maximize), transform, risk_aversion)
 
 
+def log_weighted_sum(log_values: Tensor, weights: Tensor) -> Tensor:
+    """log(sum_i w_i exp(a_i)) for weights of either sign, without leaving log space.
+
+    With L+ = logsumexp_{w_i > 0}(a_i + log w_i) and L- = logsumexp_{w_i < 0}(a_i + log |w_i|),
+    the value is L+ + log1p(-exp(L- - L+)). Where the sum is not positive at the dtype's
+    resolution (a negative centre weight, kappa < 0, can make the unscented estimate <= 0, or
+    cancel it below machine epsilon), the ratio exp(L- - L+) is clamped to 1 - eps, so the value
+    is L+ + log(eps): finite, continuous, and below every resolvable value with the same
+    positive part. Zero weights are left out.
+
+    Args:
+        log_values: ... x P values a_i = log f(x_i).
+        weights: P weights w_i (at least one positive).
+
+    Returns:
+        ... values of log sum_i w_i exp(a_i).
+    """
+    weights = weights.to(log_values)
+    positive, negative = weights > 0, weights < 0
+    if not bool(positive.any()):
+        raise ValueError("weights must contain a positive weight")
+    upper = torch.logsumexp(log_values[..., positive] + weights[positive].log(), dim=-1)
+    if not bool(negative.any()):
+        return upper
+    lower = torch.logsumexp(log_values[..., negative] + (-weights[negative]).log(), dim=-1)
+    ratio = torch.exp(lower - upper).clamp(max=1.0 - torch.finfo(log_values.dtype).eps)
+    return upper + torch.log1p(-ratio)
+
+
 class UnscentedLogExpectedImprovement(Unscented):
-    """ULogEI(x) = sum_i w_i LogEI(x_i): the weighted log-EI over the points (finite everywhere).
+    """ULogEI(x) = log UEI(x) = log sum_i w_i EI(x_i), computed in log space (finite everywhere).
+
+    The per-point log EI (``LogExpectedImprovement``, already a log-mean-exp over the
+    hyperparameter samples) is combined by ``log_weighted_sum``, so the argmax is UEI's while the
+    values stay finite, with useful gradients, where EI underflows. With ``risk_aversion`` alpha
+    > 0 the value is log(UEI - alpha std_i EI(x_i)), evaluated on EI values scaled by the largest
+    one (exp(a_i - max a)); where that bracket is not positive it is clamped to eps times the
+    scaled UEI's positive part.
 
     Args:
         model: model with ``posterior``.
@@ -127,6 +164,22 @@ class UnscentedLogExpectedImprovement(Unscented):
         risk_aversion: float = 0.0,
     ) -> None:
         super().__init__(LogExpectedImprovement(model, best_f, maximize), transform, risk_aversion)
+
+    def forward(self, X: Tensor) -> Tensor:
+        """Args: X: b x 1 x d. Returns: b."""
+        _check_single_q(X, self.transform.dim)
+        points = self.transform.sigma_points(X.squeeze(-2))  # b x P x d
+        batch_shape, num_points = points.shape[:-2], points.shape[-2]
+        log_ei = self.acquisition(points.reshape(-1, 1, points.shape[-1])).reshape(*batch_shape, num_points)
+        weights = self.transform.weights.to(log_ei)
+        if self.risk_aversion == 0.0:
+            return log_weighted_sum(log_ei, weights)
+        top = log_ei.max(dim=-1, keepdim=True).values
+        scaled = torch.exp(log_ei - top)  # the largest is 1: no underflow of the bracket's scale
+        mean, variance = self.transform.mean_and_variance(scaled)
+        floor = torch.finfo(log_ei.dtype).eps * (scaled * weights.clamp_min(0.0)).sum(-1)
+        bracket = mean - self.risk_aversion * variance.clamp_min(1e-30).sqrt()
+        return top.squeeze(-1) + torch.maximum(bracket, floor).log()
 
 
 class UnscentedUpperConfidenceBound(Unscented):

@@ -14,16 +14,16 @@ import time
 import torch
 from threadpoolctl import threadpool_info, threadpool_limits
 
-from ubotorch import RKHS, BayesianOptimizer, GaussianMixture
+from ubotorch import PRESETS, RKHS, BayesianOptimizer, GaussianMixture
+from ubotorch.experiments.protocols import SYNTHETIC
 
-SETTINGS = {
-    "rkhs": (RKHS, dict(n_init=5, input_noise_std=0.01, noise=1e-6, signal_variance=3.93), 45),
-    "gmix": (GaussianMixture, dict(n_init=30, input_noise_std=0.1, noise=1e-10, signal_variance=0.0642), 90),
-}
+# The paper's protocol of each function (UBO), from the one place it is defined.
+SETTINGS = {name: (cls, SYNTHETIC[name].loop, SYNTHETIC[name].n_iter)
+            for name, cls in (("rkhs", RKHS), ("gmix", GaussianMixture))}
 
 
 def timed_run(function, options, n_iter, threaded_blas: bool):
-    optimizer = BayesianOptimizer(function.bounds, acquisition="uei", incumbent="unscented", seed=0, **options)
+    optimizer = BayesianOptimizer(function.bounds, PRESETS["ubo"], seed=0, **options)
     start = time.perf_counter()
     if threaded_blas:  # step the loop by hand so run()'s single-thread limit is not applied
         while optimizer.num_evaluations < optimizer.n_init + n_iter:

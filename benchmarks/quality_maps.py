@@ -1,10 +1,10 @@
 """The grasp landscapes of ``results/quality_maps/``: quality over each object's default facet.
 
 Usage: ``python benchmarks/quality_maps.py [OUT] [resolution]`` (defaults: ``results/quality_maps``,
-25). For bottle, mug, glass and drill it evaluates ``quality_map`` on the (dx, dy) grid of the
-placement ``GraspObjective`` uses by default, writes ``OUT/<object>.png`` and prints and writes
-``OUT/stats.json``: min, max, mean, the fraction of grasps with quality > 0, and the seconds the
-``resolution**2`` grasps took.
+25). For every built-in object it evaluates the landscape of the placement ``GraspObjective``
+uses by default (``ubotorch.experiments.landscape``), writes ``OUT/<object>.png`` and prints and
+writes ``OUT/stats.json``: min, max, mean, the fraction of grasps with quality > 0, and the
+seconds the ``resolution**2`` grasps took.
 """
 
 from __future__ import annotations
@@ -14,19 +14,23 @@ import sys
 import time
 from pathlib import Path
 
-from simulators import GraspObjective, quality_map
-
-OBJECTS = ("bottle", "glass", "mug", "drill")
+from simulators import GraspObjective, save_quality_map_png
+from simulators.catalog import OBJECT_NAMES
+from ubotorch.experiments.landscape import grasp_landscape
+from ubotorch.experiments.protocols import GRASP
 
 
 def main(out_dir: str = "results/quality_maps", resolution: int = 25) -> dict:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     stats = {}
-    for name in OBJECTS:
-        simulator = GraspObjective(name, dims=2).simulator
+    for name in OBJECT_NAMES:
+        objective = GraspObjective(name, dims=2)
         start = time.perf_counter()
-        values, _ = quality_map(simulator, resolution, out_dir / f"{name}.png")
+        values = grasp_landscape(objective, resolution, GRASP[name].loop["input_noise_std"]).values
+        simulator = objective.simulator
+        save_quality_map_png(values, out_dir / f"{name}.png",
+                             title=f"{simulator.object_name}, facet {simulator.facet}, thumb {simulator.thumb}")
         stats[name] = {"facet": simulator.facet, "min": float(values.min()), "max": float(values.max()),
                        "mean": float(values.mean()), "fraction_positive": float((values > 0).mean()),
                        f"seconds_{resolution ** 2}_grasps": round(time.perf_counter() - start, 1)}

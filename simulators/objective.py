@@ -13,7 +13,7 @@ import pybullet as p
 import torch
 
 from simulators.catalog import Placement
-from simulators.pybullet_sim import PyBulletGraspSimulator
+from simulators.pybullet_sim import GraspResult, PyBulletGraspSimulator
 
 __all__ = ["GraspObjective", "GraspSimulationError"]
 
@@ -53,16 +53,25 @@ class GraspObjective:
         self.dims = simulator.dims
         self.failures = 0
 
-    def _quality(self, x: torch.Tensor) -> float:
+    def grasp(self, x) -> GraspResult:
+        """The simulated grasp at ``x`` (``(dims,)``), with the one retry on a rebuilt client.
+
+        Raises:
+            GraspSimulationError: PyBullet failed twice.
+        """
+        x = torch.as_tensor(x, dtype=torch.float64)
         try:
-            return float(self.simulator.grasp(x).quality)
+            return self.simulator.grasp(x)
         except p.error:
             self.failures += 1
         try:
             self.simulator.connect()
-            return float(self.simulator.grasp(x).quality)
+            return self.simulator.grasp(x)
         except p.error as error:
             raise GraspSimulationError(f"grasp at {x.tolist()} failed twice: {error}") from error
+
+    def _quality(self, x: torch.Tensor) -> float:
+        return float(self.grasp(x).quality)
 
     def __call__(self, x) -> float | torch.Tensor:
         """Quality at ``x`` of shape ``(dims,)`` (a float) or ``(B, dims)`` (a tensor of ``B``)."""

@@ -1,6 +1,6 @@
 import pytest
 
-from ubotorch.cli import main
+from ubotorch.experiments.cli import main
 
 
 @pytest.mark.parametrize(

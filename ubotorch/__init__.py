@@ -2,63 +2,63 @@
 
 Bayesian optimisation that stays safe under input noise: the unscented transform propagates the
 noise through the acquisition (UEI) and the choice of the answer (unscented outcome).
+
+Names are exported lazily (PEP 562): ``import ubotorch`` is cheap (the command line checks its
+options before torch loads), and the first use of a name imports the module that defines it.
 """
-from .acquisition import (
-    ExpectedImprovement,
-    LogExpectedImprovement,
-    PosteriorMean,
-    ProbabilityOfImprovement,
-    Unscented,
-    UnscentedExpectedImprovement,
-    UnscentedLogExpectedImprovement,
-    UnscentedOutcome,
-    UnscentedUpperConfidenceBound,
-    UpperConfidenceBound,
-    available_acquisitions,
-    build_acquisition,
-    get_acquisition,
-    register_acquisition,
-)
-from .design import latin_hypercube, sobol
-from .evaluation import robustness
-from .loop import BayesianOptimizer, Result
-from .models import GP, Matern52Kernel, RBFKernel, fit_map, sample_hyperparameters
-from .optim import optimize_acquisition
-from .test_functions import RKHS, GaussianMixture
-from .unscented import IntegrationRule, MonteCarloTransform, SphericalCubatureTransform, UnscentedTransform
+from importlib import import_module
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "BayesianOptimizer",
-    "ExpectedImprovement",
-    "GP",
-    "GaussianMixture",
-    "IntegrationRule",
-    "LogExpectedImprovement",
-    "Matern52Kernel",
-    "MonteCarloTransform",
-    "PosteriorMean",
-    "ProbabilityOfImprovement",
-    "RBFKernel",
-    "RKHS",
-    "Result",
-    "SphericalCubatureTransform",
-    "Unscented",
-    "UnscentedExpectedImprovement",
-    "UnscentedLogExpectedImprovement",
-    "UnscentedOutcome",
-    "UnscentedTransform",
-    "UnscentedUpperConfidenceBound",
-    "UpperConfidenceBound",
-    "available_acquisitions",
-    "build_acquisition",
-    "fit_map",
-    "get_acquisition",
-    "latin_hypercube",
-    "optimize_acquisition",
-    "register_acquisition",
-    "robustness",
-    "sample_hyperparameters",
-    "sobol",
-]
+_WHERE = {
+    "BayesianOptimizer": "loop",
+    "Result": "loop",
+    "LoopConfig": "config",
+    "PRESETS": "config",
+    "ExpectedImprovement": "acquisition",
+    "LogExpectedImprovement": "acquisition",
+    "PosteriorMean": "acquisition",
+    "ProbabilityOfImprovement": "acquisition",
+    "Unscented": "acquisition",
+    "UnscentedExpectedImprovement": "acquisition",
+    "UnscentedLogExpectedImprovement": "acquisition",
+    "UnscentedOutcome": "acquisition",
+    "UnscentedUpperConfidenceBound": "acquisition",
+    "UpperConfidenceBound": "acquisition",
+    "available_acquisitions": "acquisition",
+    "build_acquisition": "acquisition",
+    "get_acquisition": "acquisition",
+    "load_plugin": "acquisition",
+    "register_acquisition": "acquisition",
+    "latin_hypercube": "design",
+    "sobol": "design",
+    "FailureTolerant": "evaluation",
+    "expected_under_noise": "evaluation",
+    "robustness": "evaluation",
+    "GP": "models",
+    "Matern52Kernel": "models",
+    "RBFKernel": "models",
+    "fit_map": "models",
+    "sample_hyperparameters": "models",
+    "optimize_acquisition": "optim",
+    "RKHS": "test_functions",
+    "GaussianMixture": "test_functions",
+    "IntegrationRule": "unscented",
+    "MonteCarloTransform": "unscented",
+    "SphericalCubatureTransform": "unscented",
+    "UnscentedTransform": "unscented",
+}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str):
+    if name not in _WHERE:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(import_module(f"{__name__}.{_WHERE[name]}"), name)
+    globals()[name] = value  # later look-ups skip this function
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -1,27 +1,31 @@
 """The (unscented) Bayesian optimisation loop: ask / tell, run, JSON-lines log and exact resume.
 
 The loop works in the unit cube [0, 1]^d whatever the user's bounds; the input noise is
-isotropic N(0, sigma_x^2 I) in those normalised units, as in the paper. Every ``tell`` appends
-one JSON line (flushed), and every random choice is seeded by (seed, evaluation index), so
+isotropic N(0, sigma_x^2 I) in those normalised units, as in the paper. One iteration: ask
+(the acquisition's argmax), evaluate, tell (add the data, refit the GP, choose the incumbent,
+append one :class:`~ubotorch.records.EvaluationRecord` to the log). Every random choice is
+seeded by (seed, evaluation index, stream) (``ubotorch.seeding``), so
 ``BayesianOptimizer.resume(log_path)`` continues a killed run with exactly the proposals an
 uninterrupted run would have made.
 """
 from __future__ import annotations
 
-import json
 import math
 import os
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Dict, List, Optional, Union
+from typing import Any, Callable, List, Optional, Union
 
 import torch
 from torch import Tensor, nn
 
-from .acquisition import UnscentedOutcome, build_acquisition, get_acquisition
+from .acquisition import UnscentedOutcome, build_acquisition
+from .config import LoopConfig
 from .design import latin_hypercube, sobol
 from .models import GP, Matern52Kernel, RBFKernel, fit_map, sample_hyperparameters
 from .optim import check_bounds, optimize_acquisition
+from .records import EvaluationRecord, JsonLines
+from .seeding import Stream, stream_seed
 from .unscented import UnscentedTransform
 
 __all__ = ["BayesianOptimizer", "Result"]
@@ -36,29 +40,44 @@ class Result:
 
     Attributes:
         x_best: d, the incumbent (user units): argmax of the unscented outcome over the observed
-            points, or the best observation, as the optimiser's ``incumbent`` rule says.
+            points, or the best observation, as the configuration's ``incumbent`` rule says.
         X: n x d evaluated points that entered the model (user units).
         Y: n their values.
-        history: one dict per evaluation (failures included): index, phase ("init", "bo", or
-            "explore" for a space-filling point while the data hold no information), x, y,
-            failed, error, incumbent, incumbent_uo, best_observed, fit_seconds, acq_seconds,
-            lengthscales.
+        history: one :class:`~ubotorch.records.EvaluationRecord` per evaluation (failures
+            included).
+        incumbent_index: index of ``x_best`` in ``X`` (-1 before any success).
+        unscented_outcomes: n, the unscented outcome of every point of ``X`` under the final
+            model (None before the first fit); the incumbent's is ``incumbent_uo``.
     """
 
     x_best: Tensor
     X: Tensor
     Y: Tensor
-    history: List[Dict[str, Any]] = field(default_factory=list)
+    history: List[EvaluationRecord] = field(default_factory=list)
+    incumbent_index: int = -1
+    unscented_outcomes: Optional[Tensor] = None
 
     @property
-    def failures(self) -> List[Dict[str, Any]]:
+    def failures(self) -> List[EvaluationRecord]:
         """The history entries of failed evaluations."""
-        return [h for h in self.history if h["failed"]]
+        return [h for h in self.history if h.failed]
 
+    @property
+    def incumbent_value(self) -> float:
+        """The observed value at the incumbent (NaN before any success)."""
+        return float(self.Y[self.incumbent_index]) if self.incumbent_index >= 0 else math.nan
 
-def _seed_for(seed: int, index: int, stream: int) -> int:
-    """A distinct, reproducible seed per (run seed, evaluation index, random stream)."""
-    return (int(seed) * 1_000_003 + int(index) * 7_919 + stream) % (2**63 - 1)
+    @property
+    def incumbent_uo(self) -> Optional[float]:
+        """The incumbent's unscented outcome (None before the first fit)."""
+        if self.unscented_outcomes is None or self.incumbent_index < 0:
+            return None
+        return float(self.unscented_outcomes[self.incumbent_index])
+
+    @property
+    def best_index(self) -> int:
+        """Index in ``X`` of the best observation (-1 before any success)."""
+        return int(self.Y.argmax()) if len(self.Y) else -1
 
 
 class BayesianOptimizer:
@@ -66,112 +85,57 @@ class BayesianOptimizer:
 
     Args:
         bounds: 2 x d box of the search space (user units).
-        acquisition: a registry name ("uei", "ei", ...), a class or a factory; built with the
-            keyword arguments it declares among model, best_f, transform, maximize, beta.
-        input_noise_std: sigma_x of the isotropic input noise, in normalised units (>= 0).
-        incumbent: "unscented" (argmax UO over observed points, the paper) or "best".
-        hyperparameters: "mcmc" (slice sampling, the paper), "map" or "fixed".
-        n_init: number of Latin-hypercube initial points (>= 1).
-        seed: seed of every random choice of the run.
-        maximize: maximise (True) or minimise the objective.
-        noise: GP nugget (relative to the signal variance, as in BayesOpt).
-        signal_variance: fixed GP signal variance in the objective's units (the authors'
-            ``sigma_s``); None uses the variance of the observations.
+        config: the run's :class:`~ubotorch.config.LoopConfig` (e.g. ``PRESETS["ubo"]``); a
+            registry name or acquisition class here is taken as ``acquisition``.
         log_path: JSON-lines log; every ``tell`` appends a line (see ``resume``).
-        on_failure: an objective that raises or returns a non-finite value is recorded as a
-            failure and then "raise" re-raises, "skip" leaves the point out of the model, and a
-            float enters the model as that point's value.
-        num_samples: hyperparameter samples m for "mcmc".
-        burn_in: slice-sampling burn-in at every refit (the chain continues between refits).
-        kernel: "matern52" or "rbf".
-        kappa: unscented-transform kappa (None: 3 - d).
-        beta: UCB exploration weight (for "ucb", "uucb").
-        num_restarts, raw_samples: acquisition optimiser settings.
+        **options: any ``LoopConfig`` option (acquisition, input_noise_std, incumbent,
+            hyperparameters, n_init, seed, ...), applied on top of ``config``.
+
+    Attributes:
+        config: the validated configuration.
+        model: the current GP (None before the first fit); ``transform`` the unscented
+            transform of the input noise in the unit cube.
     """
 
     def __init__(
         self,
         bounds: Tensor,
-        acquisition: Union[str, Callable[..., nn.Module]] = "uei",
-        input_noise_std: float = 0.01,
-        incumbent: str = "unscented",
-        hyperparameters: str = "mcmc",
-        n_init: int = 5,
-        seed: int = 0,
-        maximize: bool = True,
-        noise: float = 1e-6,
-        signal_variance: Optional[float] = None,
+        config: Union[LoopConfig, str, Callable[..., nn.Module], None] = None,
+        *,
         log_path: Optional[Union[str, os.PathLike]] = None,
-        on_failure: Union[str, float] = "raise",
-        num_samples: int = 10,
-        burn_in: int = 100,
-        kernel: str = "matern52",
-        kappa: Optional[float] = None,
-        beta: float = 2.0,
-        num_restarts: int = 10,
-        raw_samples: int = 512,
+        **options: Any,
     ) -> None:
+        if config is not None and not isinstance(config, LoopConfig):
+            options = {"acquisition": config, **options}
+            config = None
+        try:
+            self.config = (config or LoopConfig()).replace(**options)
+        except TypeError as error:
+            raise TypeError(f"BayesianOptimizer: {error}") from None
         self.bounds = check_bounds(bounds).double()
         self.dim = self.bounds.shape[1]
-        if isinstance(acquisition, str):
-            try:
-                get_acquisition(acquisition)
-            except KeyError as error:
-                raise ValueError(f"acquisition: {error.args[0]}") from None
-        elif not callable(acquisition):
-            raise ValueError(f"acquisition must be a registry name, a class or a factory, got {acquisition!r}")
-        if not (isinstance(input_noise_std, (int, float)) and math.isfinite(input_noise_std) and input_noise_std >= 0):
-            raise ValueError(f"input_noise_std must be a finite float >= 0, got {input_noise_std!r}")
-        if incumbent not in ("unscented", "best"):
-            raise ValueError(f"incumbent must be 'unscented' or 'best', got {incumbent!r}")
-        if hyperparameters not in ("mcmc", "map", "fixed"):
-            raise ValueError(f"hyperparameters must be 'mcmc', 'map' or 'fixed', got {hyperparameters!r}")
-        if not isinstance(n_init, int) or n_init < 1:
-            raise ValueError(f"n_init must be an int >= 1, got {n_init!r}")
-        if not (isinstance(noise, (int, float)) and noise >= 0 and math.isfinite(noise)):
-            raise ValueError(f"noise must be a finite float >= 0, got {noise!r}")
-        if not (on_failure in ("raise", "skip") or (isinstance(on_failure, (int, float)) and math.isfinite(on_failure))):
-            raise ValueError(f"on_failure must be 'raise', 'skip' or a finite float, got {on_failure!r}")
-        if signal_variance is not None and not (
-            isinstance(signal_variance, (int, float)) and math.isfinite(signal_variance) and signal_variance > 0
-        ):
-            raise ValueError(f"signal_variance must be None or a finite float > 0, got {signal_variance!r}")
-        if kernel not in _KERNELS:
-            raise ValueError(f"kernel must be one of {sorted(_KERNELS)}, got {kernel!r}")
-        if int(num_samples) < 1 or int(burn_in) < 0:
-            raise ValueError(f"num_samples must be >= 1 and burn_in >= 0, got {num_samples}, {burn_in}")
-
-        self.acquisition = acquisition
-        self.input_noise_std = float(input_noise_std)
-        self.incumbent_rule = incumbent
-        self.hyperparameters = hyperparameters
-        self.n_init = n_init
-        self.seed = int(seed)
-        self.maximize = bool(maximize)
-        self.noise = float(noise)
-        self.signal_variance = None if signal_variance is None else float(signal_variance)
-        self.on_failure = on_failure
-        self.num_samples = int(num_samples)
-        self.burn_in = int(burn_in)
-        self.kernel = kernel
-        self.kappa = kappa
-        self.beta = float(beta)
-        self.num_restarts = int(num_restarts)
-        self.raw_samples = int(raw_samples)
         # Sigma points stay in the unit cube, as the evaluation protocol's perturbations do.
-        unit_box = torch.stack([torch.zeros(self.dim), torch.ones(self.dim)]).double()
-        self.transform = UnscentedTransform(self.dim, std=self.input_noise_std, kappa=kappa, bounds=unit_box)
-
-        self._init_design = latin_hypercube(n_init, self.dim, seed=_seed_for(self.seed, 0, 0))
+        self._unit_box = torch.stack([torch.zeros(self.dim), torch.ones(self.dim)]).double()
+        self.transform = UnscentedTransform(self.dim, std=self.config.input_noise_std, kappa=self.config.kappa,
+                                            bounds=self._unit_box)
+        self._init_design = latin_hypercube(self.config.n_init, self.dim,
+                                            seed=stream_seed(self.config.seed, 0, Stream.INITIAL_DESIGN))
         self._X: List[Tensor] = []  # unit-cube points that entered the model
         self._Y: List[float] = []  # their values, sign flipped when minimising
-        self.history: List[Dict[str, Any]] = []
+        self.history: List[EvaluationRecord] = []
         self.model: Optional[GP] = None
         self._pending_acq_seconds = 0.0
         self._pending_phase = "bo"  # how the point being evaluated was chosen (set by ask)
         self.log_path = None if log_path is None else os.fspath(log_path)
-        if self.log_path is not None and not os.path.exists(self.log_path):
-            self._write_line({"type": "config", "version": _FORMAT_VERSION, **self._config()})
+        self._log = None if log_path is None else JsonLines(log_path)
+        if self._log is not None and not os.path.exists(self.log_path):
+            self._log.append({"type": "config", "version": _FORMAT_VERSION, "bounds": self.bounds.tolist(),
+                              **self.config.to_dict()})
+
+    @property
+    def n_init(self) -> int:
+        """Size of the initial design."""
+        return self.config.n_init
 
     # ----------------------------------------------------------------------------------------
     # public API
@@ -189,10 +153,10 @@ class BayesianOptimizer:
         Returns:
             d tensor.
         """
-        index = self.num_evaluations
+        index, config = self.num_evaluations, self.config
         start = time.perf_counter()
         self._pending_phase = "bo"
-        if index < self.n_init:
+        if index < config.n_init:
             x_unit = self._init_design[index]
         elif not self._Y or max(self._Y) == min(self._Y):
             # Nothing tells where to go: every evaluation failed, or all values are equal (no
@@ -201,32 +165,15 @@ class BayesianOptimizer:
             self._pending_phase = "explore"
             x_unit = self._farthest_candidate(index)
         else:
-            model = self._current_model()
-            acquisition = build_acquisition(
-                self.acquisition,
-                model=model,
-                best_f=max(self._Y),
-                transform=self.transform,
-                maximize=True,
-                beta=self.beta,
-            )
-            x_unit, _ = optimize_acquisition(
-                acquisition,
-                torch.stack([torch.zeros(self.dim), torch.ones(self.dim)]).double(),
-                num_restarts=self.num_restarts,
-                raw_samples=self.raw_samples,
-                seed=_seed_for(self.seed, index, 2),
-            )
+            acquisition = build_acquisition(config.acquisition, model=self._current_model(), best_f=max(self._Y),
+                                            transform=self.transform, maximize=True, beta=config.beta)
+            x_unit, _ = optimize_acquisition(acquisition, self._unit_box, num_restarts=config.num_restarts,
+                                             raw_samples=config.raw_samples,
+                                             seed=stream_seed(config.seed, index, Stream.ACQUISITION))
         self._pending_acq_seconds = time.perf_counter() - start
         return self._to_user(x_unit.detach())
 
-    def _farthest_candidate(self, index: int) -> Tensor:
-        """Of ``raw_samples`` scrambled Sobol points, the one farthest from every point tried (d)."""
-        candidates = sobol(self.raw_samples, self.dim, seed=_seed_for(self.seed, index, 1))
-        tried = torch.tensor([r["x_unit"] for r in self.history], dtype=torch.float64)
-        return candidates[torch.cdist(candidates, tried).min(dim=-1).values.argmax()]
-
-    def tell(self, x: Tensor, y: Union[float, Tensor, None], error: Optional[str] = None) -> Dict[str, Any]:
+    def tell(self, x: Tensor, y: Union[float, Tensor, None], error: Optional[str] = None) -> EvaluationRecord:
         """Record an evaluation. A missing or non-finite ``y`` is a failure (see ``on_failure``).
 
         Args:
@@ -241,33 +188,15 @@ class BayesianOptimizer:
             RuntimeError: for a failure when ``on_failure="raise"`` (after it is recorded).
         """
         record = self._tell(x, y, error)
-        if record["failed"] and self.on_failure == "raise":
-            raise RuntimeError(f"evaluation {record['index']} at x = {record['x']} failed: {record['error']}")
+        self._raise_if_fatal(record)
         return record
-
-    def _tell(self, x: Tensor, y: Union[float, Tensor, None], error: Optional[str]) -> Dict[str, Any]:
-        x_unit = self._to_unit(x)
-        value = None
-        if y is not None:
-            y_tensor = torch.as_tensor(y, dtype=torch.float64).detach()
-            if y_tensor.numel() != 1:
-                raise ValueError(f"y must be a float or a 0-d tensor, got shape {tuple(y_tensor.shape)}")
-            value = float(y_tensor.reshape(()))
-        failed = value is None or not math.isfinite(value)
-        if failed and error is None:
-            error = f"objective returned {value!r}"
-        if not failed:
-            self._add_data(x_unit, value)
-        elif self.on_failure not in ("raise", "skip"):
-            self._add_data(x_unit, float(self.on_failure))
-        return self._record(x_unit, value, failed, error)
 
     def run(
         self,
         objective: Callable[[Tensor], Union[float, Tensor]],
         n_iter: int,
         progress: bool = True,
-        callback: Optional[Callable[["BayesianOptimizer", Dict[str, Any]], None]] = None,
+        callback: Optional[Callable[["BayesianOptimizer", EvaluationRecord], None]] = None,
     ) -> Result:
         """Evaluate until n_init + n_iter evaluations exist (so a resumed run finishes the rest).
 
@@ -285,7 +214,7 @@ class BayesianOptimizer:
 
         if not isinstance(n_iter, int) or n_iter < 0:
             raise ValueError(f"n_iter must be an int >= 0, got {n_iter!r}")
-        total = self.n_init + n_iter
+        total = self.config.n_init + n_iter
         # The loop's matrices are small: a threaded BLAS spends more time waking threads than
         # computing (L-BFGS-B steps ran 8x slower with OpenBLAS threads on a 2-core machine).
         with threadpool_limits(limits=1, user_api="blas"), tqdm(
@@ -298,11 +227,10 @@ class BayesianOptimizer:
                 except Exception as exc:  # a failed evaluation is recorded, never lost
                     y, error, cause = None, f"{type(exc).__name__}: {exc}", exc
                 record = self._tell(x, y, error)
-                if record["failed"] and self.on_failure == "raise":
-                    raise RuntimeError(f"evaluation {record['index']} at x = {record['x']} failed: {error}") from cause
+                self._raise_if_fatal(record, cause)
                 bar.update(1)
-                if record["incumbent_uo"] is not None:
-                    bar.set_postfix(best=f"{record['best_observed']:.4g}", uo=f"{record['incumbent_uo']:.4g}")
+                if record.incumbent_uo is not None:
+                    bar.set_postfix(best=f"{record.best_observed:.4g}", uo=f"{record.incumbent_uo:.4g}")
                 if callback is not None:
                     callback(self, record)
         return self.result()
@@ -313,12 +241,32 @@ class BayesianOptimizer:
             raise RuntimeError("no successful evaluation yet: the incumbent is undefined")
         return self._to_user(self._X[self._incumbent_index()])
 
+    def unscented_outcome(self, X: Tensor) -> Tensor:
+        """The unscented outcome (UO, the model's expected value under the input noise) at ``X``.
+
+        Args:
+            X: n x d points in user units.
+
+        Returns:
+            n values, in the objective's sense (negated back when minimising).
+
+        Raises:
+            RuntimeError: before the first fit.
+        """
+        if self.model is None:
+            raise RuntimeError("the model is not fitted yet: the unscented outcome is undefined")
+        X_unit = torch.stack([self._to_unit(x) for x in torch.as_tensor(X, dtype=torch.float64)])
+        return self._unscented_outcome(X_unit) * self._sign
+
     def result(self) -> Result:
         """The run's ``Result`` so far."""
         X = torch.stack([self._to_user(x) for x in self._X]) if self._X else torch.zeros(0, self.dim)
-        Y = torch.tensor(self._Y, dtype=torch.float64) * (1.0 if self.maximize else -1.0)
-        x_best = self.incumbent() if self._Y else torch.full((self.dim,), float("nan"))
-        return Result(x_best=x_best, X=X, Y=Y, history=list(self.history))
+        Y = torch.tensor(self._Y, dtype=torch.float64) * self._sign
+        if not self._Y:
+            return Result(torch.full((self.dim,), float("nan")), X, Y, list(self.history))
+        outcomes = None if self.model is None else self._unscented_outcome(torch.stack(self._X)) * self._sign
+        index = self._incumbent_index()
+        return Result(self._to_user(self._X[index]), X, Y, list(self.history), index, outcomes)
 
     @classmethod
     def resume(
@@ -337,58 +285,98 @@ class BayesianOptimizer:
         log_path = os.fspath(log_path)
         if not os.path.exists(log_path):
             raise FileNotFoundError(f"log_path {log_path!r} does not exist")
-        with open(log_path, "r", encoding="utf-8") as handle:
-            raw = handle.read()
-        complete = raw.split("\n")[:-1]  # the text after the last newline is empty or torn
-        entries = [json.loads(line) for line in complete if line.strip()]
-        if len(raw) and not raw.endswith("\n"):  # a torn last line: cut it off the file
-            with open(log_path, "w", encoding="utf-8") as handle:
-                handle.write("".join(line + "\n" for line in complete))
-        if not entries or entries[0].get("type") != "config":
+        entries = JsonLines(log_path).read(repair=True)
+        if not entries or not isinstance(entries[0], dict) or entries[0].get("type") != "config":
             raise ValueError(f"log_path {log_path!r} does not start with a config line")
-        config = {k: v for k, v in entries[0].items() if k not in ("type", "version")}
-        if config.pop("acquisition_is_name"):
-            acquisition = acquisition or config["acquisition"]
-        elif acquisition is None:
-            raise ValueError(
-                f"the run in {log_path!r} used a custom acquisition ({config['acquisition']}); pass it as acquisition="
-            )
-        config["acquisition"] = acquisition
-        config["bounds"] = torch.tensor(config["bounds"], dtype=torch.float64)
-        optimizer = cls(log_path=log_path, **config)
-        for entry in entries[1:]:
-            optimizer._replay(entry)
-        fitted = [e for e in entries[1:] if e.get("raw_lengthscales") is not None]
+        saved = {k: v for k, v in entries[0].items() if k not in ("type", "version", "bounds")}
+        try:
+            config = LoopConfig.from_dict(saved, acquisition)
+        except ValueError as error:
+            raise ValueError(f"{error} (log {log_path!r})") from None
+        optimizer = cls(torch.tensor(entries[0]["bounds"], dtype=torch.float64), config, log_path=log_path)
+        for record in entries[1:]:
+            optimizer._replay(record)
+        fitted = [r for r in entries[1:] if r.raw_lengthscales is not None]
         if fitted:
-            optimizer._restore_model(fitted[-1]["raw_lengthscales"])
+            optimizer._restore_model(fitted[-1].raw_lengthscales)
         return optimizer
 
     # ----------------------------------------------------------------------------------------
     # internals
-    def _config(self) -> Dict[str, Any]:
-        is_name = isinstance(self.acquisition, str)
-        name = self.acquisition if is_name else f"{self.acquisition.__module__}.{getattr(self.acquisition, '__qualname__', repr(self.acquisition))}"
-        return {
-            "bounds": self.bounds.tolist(),
-            "acquisition": name,
-            "acquisition_is_name": is_name,
-            "input_noise_std": self.input_noise_std,
-            "incumbent": self.incumbent_rule,
-            "hyperparameters": self.hyperparameters,
-            "n_init": self.n_init,
-            "seed": self.seed,
-            "maximize": self.maximize,
-            "noise": self.noise,
-            "signal_variance": self.signal_variance,
-            "on_failure": self.on_failure,
-            "num_samples": self.num_samples,
-            "burn_in": self.burn_in,
-            "kernel": self.kernel,
-            "kappa": self.kappa,
-            "beta": self.beta,
-            "num_restarts": self.num_restarts,
-            "raw_samples": self.raw_samples,
-        }
+    @property
+    def _sign(self) -> float:
+        return 1.0 if self.config.maximize else -1.0
+
+    def _farthest_candidate(self, index: int) -> Tensor:
+        """Of ``raw_samples`` scrambled Sobol points, the one farthest from every point tried (d)."""
+        candidates = sobol(self.config.raw_samples, self.dim, seed=stream_seed(self.config.seed, index, Stream.EXPLORE))
+        tried = torch.tensor([r.x_unit for r in self.history], dtype=torch.float64)
+        return candidates[torch.cdist(candidates, tried).min(dim=-1).values.argmax()]
+
+    def _raise_if_fatal(self, record: EvaluationRecord, cause: Optional[BaseException] = None) -> None:
+        if record.failed and self.config.on_failure == "raise":
+            raise RuntimeError(f"evaluation {record.index} at x = {record.x} failed: {record.error}") from cause
+
+    def _model_value(self, value: Optional[float]) -> Optional[float]:
+        """What an evaluation enters into the model: its value, the failure value, or nothing."""
+        if value is not None and math.isfinite(value):
+            return value
+        return None if self.config.on_failure in ("raise", "skip") else float(self.config.on_failure)
+
+    def _tell(self, x: Tensor, y: Union[float, Tensor, None], error: Optional[str]) -> EvaluationRecord:
+        x_unit = self._to_unit(x)
+        value = None
+        if y is not None:
+            y_tensor = torch.as_tensor(y, dtype=torch.float64).detach()
+            if y_tensor.numel() != 1:
+                raise ValueError(f"y must be a float or a 0-d tensor, got shape {tuple(y_tensor.shape)}")
+            value = float(y_tensor.reshape(()))
+        failed = value is None or not math.isfinite(value)
+        if failed and error is None:
+            error = f"objective returned {value!r}"
+        entered = self._model_value(value)
+        if entered is not None:
+            self._add_data(x_unit, entered)
+        index = self.num_evaluations
+        # The model is fitted from the end of the initial design on, unless a skipped failure
+        # left the data as they were.
+        skipped = failed and self.config.on_failure == "skip"
+        refit = index + 1 >= self.config.n_init and self._Y and not skipped
+        fit_seconds = self._refit(index) if refit else 0.0
+        record = self._record(index, x_unit, value, failed, error, fit_seconds)
+        self.history.append(record)
+        if self._log is not None:
+            self._log.append(record)
+        return record
+
+    def _record(self, index: int, x_unit: Tensor, value: Optional[float], failed: bool, error: Optional[str],
+                fit_seconds: float) -> EvaluationRecord:
+        incumbent, incumbent_uo = None, None
+        if self._Y:
+            best = self._incumbent_index()
+            incumbent = self._to_user(self._X[best]).tolist()
+            if self.model is not None:
+                incumbent_uo = self._sign * float(self._unscented_outcome(torch.stack(self._X[best:best + 1]))[0])
+        kernel = None if self.model is None else self.model.kernel
+        record = EvaluationRecord(
+            index=index,
+            phase=self._pending_phase if index >= self.config.n_init else "init",
+            x=self._to_user(x_unit).tolist(),
+            x_unit=x_unit.tolist(),
+            y=None if failed else value,
+            failed=bool(failed),
+            error=error,
+            incumbent=incumbent,
+            incumbent_uo=incumbent_uo,
+            best_observed=self._sign * max(self._Y) if self._Y else None,
+            fit_seconds=fit_seconds,
+            acq_seconds=self._pending_acq_seconds,
+            lengthscales=None if kernel is None else kernel.lengthscale.tolist(),
+            # the chain's exact state (log-lengthscales): exp/log round trips are not bit-exact
+            raw_lengthscales=None if kernel is None else kernel.raw_lengthscale.tolist(),
+        )
+        self._pending_acq_seconds, self._pending_phase = 0.0, "bo"
+        return record
 
     def _to_unit(self, x: Tensor) -> Tensor:
         x = torch.as_tensor(x, dtype=torch.float64)
@@ -406,53 +394,17 @@ class BayesianOptimizer:
 
     def _add_data(self, x_unit: Tensor, value: float) -> None:
         self._X.append(x_unit)
-        self._Y.append(value if self.maximize else -value)
-
-    def _record(self, x_unit: Tensor, value: Optional[float], failed: bool, error: Optional[str]) -> Dict[str, Any]:
-        index = self.num_evaluations
-        # The model is fitted from the end of the initial design on, whenever the data changed.
-        data_changed = not (failed and self.on_failure == "skip")
-        fit_seconds = self._refit(index) if (index + 1 >= self.n_init and self._Y and data_changed) else 0.0
-        sign = 1.0 if self.maximize else -1.0
-        incumbent, incumbent_uo = None, None
-        if self._Y:
-            best = self._incumbent_index()
-            incumbent = self._to_user(self._X[best]).tolist()
-            if self.model is not None:
-                incumbent_uo = sign * float(self._unscented_outcome(torch.stack(self._X[best:best + 1]))[0])
-        record = {
-            "type": "evaluation",
-            "index": index,
-            "phase": self._pending_phase if index >= self.n_init else "init",
-            "x": self._to_user(x_unit).tolist(),
-            "x_unit": x_unit.tolist(),
-            "y": value if (value is not None and math.isfinite(value)) else None,
-            "failed": bool(failed),
-            "error": error,
-            "incumbent": incumbent,
-            "incumbent_uo": incumbent_uo,
-            "best_observed": sign * max(self._Y) if self._Y else None,
-            "fit_seconds": fit_seconds,
-            "acq_seconds": self._pending_acq_seconds,
-            "lengthscales": None if self.model is None else self.model.kernel.lengthscale.tolist(),
-            # the chain's exact state (log-lengthscales): exp/log round trips are not bit-exact
-            "raw_lengthscales": None if self.model is None else self.model.kernel.raw_lengthscale.tolist(),
-        }
-        self._pending_acq_seconds, self._pending_phase = 0.0, "bo"
-        self.history.append(record)
-        self._write_line(record)
-        return record
+        self._Y.append(value * self._sign)
 
     def _refit(self, index: int) -> float:
         """Fit the GP to the current data (continuing the hyperparameter chain). Returns seconds."""
-        start = time.perf_counter()
+        start, config = time.perf_counter(), self.config
         self._update_model_data()
-        if self.hyperparameters == "mcmc":
-            sample_hyperparameters(
-                self.model, num_samples=self.num_samples, burn_in=self.burn_in, seed=_seed_for(self.seed, index, 3)
-            )
-        elif self.hyperparameters == "map":
-            fit_map(self.model, seed=_seed_for(self.seed, index, 3))
+        seed = stream_seed(config.seed, index, Stream.HYPERPARAMETERS)
+        if config.hyperparameters == "mcmc":
+            sample_hyperparameters(self.model, num_samples=config.num_samples, burn_in=config.burn_in, seed=seed)
+        elif config.hyperparameters == "map":
+            fit_map(self.model, seed=seed)
         return time.perf_counter() - start
 
     def _update_model_data(self) -> None:
@@ -463,7 +415,9 @@ class BayesianOptimizer:
             self.model.set_train_data(X, Y)
 
     def _new_model(self, X: Tensor, Y: Tensor) -> GP:
-        return GP(X, Y, noise=self.noise, kernel=_KERNELS[self.kernel](self.dim), signal_variance=self.signal_variance)
+        config = self.config
+        return GP(X, Y, noise=config.noise, kernel=_KERNELS[config.kernel](self.dim),
+                  signal_variance=config.signal_variance)
 
     def _current_model(self) -> GP:
         if self.model is None or self.model.train_X.shape[0] != len(self._X):
@@ -475,18 +429,16 @@ class BayesianOptimizer:
             return UnscentedOutcome(self.model, self.transform)(X_unit.unsqueeze(-2))
 
     def _incumbent_index(self) -> int:
-        if self.incumbent_rule == "best" or self.model is None:
+        if self.config.incumbent == "best" or self.model is None:
             return int(torch.tensor(self._Y).argmax())
         return int(self._unscented_outcome(torch.stack(self._X)).argmax())
 
-    def _replay(self, entry: Dict[str, Any]) -> None:
+    def _replay(self, record: EvaluationRecord) -> None:
         """Re-apply one logged evaluation without re-fitting."""
-        x_unit = torch.tensor(entry["x_unit"], dtype=torch.float64)
-        if not entry["failed"]:
-            self._add_data(x_unit, entry["y"])
-        elif self.on_failure not in ("raise", "skip"):
-            self._add_data(x_unit, float(self.on_failure))
-        self.history.append(entry)
+        entered = self._model_value(record.y)
+        if entered is not None:
+            self._add_data(torch.tensor(record.x_unit, dtype=torch.float64), entered)
+        self.history.append(record)
 
     def _restore_model(self, raw_lengthscales: List[List[float]]) -> None:
         """Rebuild the GP with the last logged hyperparameter samples (every fit logs them)."""
@@ -495,10 +447,3 @@ class BayesianOptimizer:
         self.model.kernel.lengthscale = raw.exp()  # sets m
         with torch.no_grad():
             self.model.kernel.raw_lengthscale.copy_(raw)
-
-    def _write_line(self, entry: Dict[str, Any]) -> None:
-        if self.log_path is None:
-            return
-        with open(self.log_path, "a", encoding="utf-8") as handle:
-            handle.write(json.dumps(entry) + "\n")
-            handle.flush()

@@ -23,6 +23,8 @@ from typing import Optional, Tuple, Union
 import torch
 from torch import Tensor, nn
 
+from .evaluation import reset_outside
+
 __all__ = [
     "IntegrationRule",
     "UnscentedTransform",
@@ -123,8 +125,7 @@ class IntegrationRule(nn.Module):
         if self.bounds is None:
             return points
         bounds = self.bounds.to(X)
-        outside = (points < bounds[0]) | (points > bounds[1])
-        return torch.where(outside, centre.expand_as(points), points)
+        return reset_outside(points, centre, bounds[0], bounds[1])
 
     def mean_and_variance(self, values: Tensor) -> Tuple[Tensor, Tensor]:
         """Transformed mean and variance of f from its values at the points.

@@ -4,22 +4,33 @@ import json
 import numpy as np
 import pytest
 
-from ubotorch.cli import main as cli_main
-from ubotorch.experiments.grasp import OBJECTS, make_specs
-from ubotorch.experiments.runner import read_jsonl
+from ubotorch.experiments.cli import main as cli_main
+from ubotorch.experiments.protocols import GRASP_OBJECTS, STUDIES
+from ubotorch.experiments.spec import make_specs
+from ubotorch.records import JsonLines
+
+
+def read_jsonl(path):
+    return JsonLines(path).read_raw()
 
 # The drill's wrench space builds fastest of the four objects.
 SMOKE = ["--objects", "drill", "--runs", "2", "--init", "3", "--iters", "1", "--quiet"]
 
 
 def test_specs_follow_the_paper_protocol():
-    specs = make_specs(OBJECTS, runs=30)
+    study = STUDIES["grasp"]
+    specs = make_specs(study.protocols, study.factory, GRASP_OBJECTS, runs=30)
     assert len(specs) == 4 * 30 * 2
-    assert {s.problem for s in specs} == set(OBJECTS) and {s.method for s in specs} == {"bo", "ubo"}
+    assert {s.problem for s in specs} == set(GRASP_OBJECTS) and {s.method for s in specs} == {"bo", "ubo"}
     for spec in specs:
-        assert (spec.n_init, spec.n_iter, spec.input_noise_std, spec.noise) == (40, 60, 0.03, 1e-4)
-        assert (spec.robustness_samples, spec.final_robustness_samples) == (20, 100)
-        assert spec.hyperparameters == "mcmc" and spec.loop_options == {"on_failure": 0.0}
+        loop = spec.loop
+        assert (loop.n_init, spec.n_iter, loop.input_noise_std, loop.noise) == (40, 60, 0.03, 1e-4)
+        # The paper's protocol: 20 noisy grasps per iteration. The last iteration's 100 are ours
+        # (a departure, FAITHFULNESS.md): its minimum is not comparable to the paper's worst.
+        assert spec.robustness_samples == 20
+        assert spec.final_robustness_samples == 100
+        assert loop.hyperparameters == "mcmc" and loop.on_failure == 0.0
+        assert spec.to_dict()["loop_options"] == {"on_failure": 0.0}
     # BO and UBO of one run index share their seed, hence their initial design.
     assert specs[0].seed == specs[1].seed and specs[0].seed != specs[2].seed
 

@@ -11,9 +11,13 @@ import numpy as np
 import pytest
 import trimesh
 
-from ubotorch.cli import main as cli_main
-from ubotorch.experiments.grasp_job import expected_under_noise
-from ubotorch.experiments.runner import read_jsonl
+from ubotorch.evaluation import expected_under_noise
+from ubotorch.experiments.cli import main as cli_main
+from ubotorch.records import JsonLines
+
+
+def read_jsonl(path):
+    return JsonLines(path).read_raw()
 
 ROOT = Path(__file__).resolve().parents[2]
 # Small enough for seconds per run; the drill's wrench space builds fastest of the four objects.
@@ -62,14 +66,57 @@ def test_builtin_object_writes_every_file(drill_run):
         assert_real_png(drill_run / name)
 
 
-def test_existing_history_needs_resume(drill_run):
-    with pytest.raises(SystemExit, match="--resume"):
-        cli_main(["grasp", "--object", "drill", *SMOKE, "--out", str(drill_run)])
+def usage_error(args, capsys):
+    """The one-line error (argparse's exit status 2) of a command that must be refused."""
+    with pytest.raises(SystemExit) as exit_info:
+        cli_main(args)
+    assert exit_info.value.code == 2
+    lines = [line for line in capsys.readouterr().err.splitlines() if "error:" in line]
+    assert len(lines) == 1, lines
+    return lines[0]
 
 
-def test_resume_with_other_options_is_refused(drill_run):
-    with pytest.raises(SystemExit, match="--method"):
-        cli_main(["grasp", "--object", "drill", "--method", "bo", *SMOKE, "--out", str(drill_run), "--resume"])
+def test_existing_history_needs_resume(drill_run, capsys):
+    assert "--resume" in usage_error(["grasp", "--object", "drill", *SMOKE, "--out", str(drill_run)], capsys)
+
+
+def test_resume_with_other_options_is_refused(drill_run, capsys):
+    args = ["grasp", "--object", "drill", "--method", "bo", *SMOKE, "--out", str(drill_run), "--resume"]
+    assert "--method 'ubo' -> 'bo'" in usage_error(args, capsys)
+
+
+def test_result_reports_low_quantiles_and_force_closure(drill_run):
+    result = json.loads((drill_run / "result.json").read_text())
+    for grasp in (result, result["best_observed"]):
+        figures = grasp["robustness"]
+        assert figures["worst"] <= figures["cvar10"] <= figures["q10"] <= figures["mean"] + 1e-12
+        assert 0.0 <= figures["force_closure"] <= 1.0
+    assert result["robust_optimum"]["resolution"] == 6
+
+
+@pytest.mark.parametrize("options, flag", [
+    (["--input-noise", "-0.1"], "--input-noise"),
+    (["--iters", "-3"], "--iters"),
+    (["--facet", "7"], "--facet"),
+    (["--object", "teapot"], "--object"),
+    (["--acquisition", "no-such-acquisition"], "--acquisition"),
+    (["--plugin", "missing_plugin.py"], "--plugin"),
+])
+def test_bad_option_is_one_line_naming_it_and_writes_nothing(options, flag, tmp_path, capsys):
+    out = tmp_path / "out"
+    line = usage_error(["grasp", *SMOKE, *options, "--out", str(out)], capsys)
+    assert flag in line
+    others = {"--input-noise", "--iters", "--facet", "--object", "--acquisition", "--plugin"} - {flag}
+    assert not any(other in line for other in others), "only the broken option is named"
+    assert not out.exists()
+
+
+def test_out_that_cannot_be_a_folder_is_refused(tmp_path, capsys):
+    a_file = tmp_path / "taken"
+    a_file.write_text("")
+    for out in (a_file, a_file / "below"):
+        assert "--out" in usage_error(["grasp", *SMOKE, "--out", str(out)], capsys)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["taken"]
 
 
 def test_mesh_file_in_three_dimensions(mesh_file, tmp_path, capsys):
@@ -86,7 +133,7 @@ def test_mesh_file_in_three_dimensions(mesh_file, tmp_path, capsys):
     assert "best single observation" in printed and "worst over 5 grasps" in printed
 
 
-def test_bad_object_fails_before_any_simulation(tmp_path, monkeypatch):
+def test_bad_object_fails_before_any_simulation(tmp_path, monkeypatch, capsys):
     from simulators.pybullet_sim import PyBulletGraspSimulator
 
     def no_grasp(*args, **kwargs):
@@ -100,9 +147,10 @@ def test_bad_object_fails_before_any_simulation(tmp_path, monkeypatch):
     trimesh.Trimesh(box.vertices, box.faces[:-2]).export(open_surface)  # one side missing
     for bad, message in ((tmp_path / "missing.stl", "not found"), (broken, "mesh"), (open_surface, "watertight")):
         out = tmp_path / f"out-{bad.stem}"
-        with pytest.raises(SystemExit, match=message):
+        with pytest.raises(SystemExit) as exit_info:
             cli_main(["grasp", "--object", str(bad), *SMOKE, "--out", str(out)])
-        assert not (out / "history.jsonl").exists()
+        assert exit_info.value.code == 2 and message in capsys.readouterr().err
+        assert not out.exists(), "nothing is written before the options and the mesh are checked"
 
 
 def test_killed_run_resumes_to_the_same_evaluations(mesh_file, tmp_path):
@@ -113,7 +161,7 @@ def test_killed_run_resumes_to_the_same_evaluations(mesh_file, tmp_path):
 
     killed = tmp_path / "killed"
     env = {**os.environ, "PYTHONPATH": f"{ROOT}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
-    process = subprocess.Popen([sys.executable, "-m", "ubotorch.cli", *args, "--out", str(killed)], env=env,
+    process = subprocess.Popen([sys.executable, "-m", "ubotorch.experiments.cli", *args, "--out", str(killed)], env=env,
                                cwd=ROOT, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
     try:
@@ -155,16 +203,36 @@ def test_failed_simulation_is_recorded_and_the_run_goes_on(tmp_path, monkeypatch
     assert result["evaluations"] == 6 and result["failed"] == [{"index": 1, "error": failed[0]["error"]}]
 
 
-def test_expected_under_noise_matches_monte_carlo():
+def _monte_carlo_on_cells(values, row, column, std, rule, rng, samples=400_000):
+    """E q(x + eps) at a cell centre by sampling, with the boundary ``rule`` ("reset" or "clamp")."""
+    n = values.shape[0]
+    centre = np.array([(column + 0.5) / n, (row + 0.5) / n])
+    points = centre + std * rng.standard_normal((samples, 2))
+    if rule == "reset":  # the protocol: a coordinate leaving [0, 1] is reset to the query's
+        points = np.where((points < 0) | (points > 1), centre, points)
+    else:
+        points = np.clip(points, 0.0, 1.0)
+    cells = np.minimum((points * n).astype(int), n - 1)
+    return values[cells[:, 1], cells[:, 0]].mean()
+
+
+def test_expected_under_noise_matches_monte_carlo_at_edges_and_corners():
+    # Edge and corner cells are where the boundary rule matters (these values feed the "% of
+    # robust optimum" figures): a clamp-style kernel must fail here, the protocol's rule pass.
     rng = np.random.default_rng(0)
-    values = rng.random((8, 8))
-    std, n = 0.1, 8
+    n, std = 8, 0.1
+    values = rng.random((n, n))
+    values[0, :] += 2.0  # a bright bottom row and left column tell reset from clamp apart
+    values[:, 0] += 2.0
     expected = expected_under_noise(values, std)
-    # Monte Carlo of the protocol (reset to the query's coordinate outside [0, 1]) on the cell grid.
-    centre = np.array([(2 + 0.5) / n, (5 + 0.5) / n])  # dx of column 2, dy of row 5
-    samples = centre + std * rng.standard_normal((200_000, 2))
-    samples = np.where((samples < 0) | (samples > 1), centre, samples)
-    cells = np.minimum((samples * n).astype(int), n - 1)
-    assert expected[5, 2] == pytest.approx(values[cells[:, 1], cells[:, 0]].mean(), abs=5e-3)
+    cells = [(0, 0), (0, 7), (7, 0), (7, 7), (0, 3), (4, 0), (7, 4), (3, 7), (1, 1), (1, 4), (5, 1), (5, 2)]
+    for row, column in cells:
+        reset = _monte_carlo_on_cells(values, row, column, std, "reset", rng)
+        assert expected[row, column] == pytest.approx(reset, abs=6e-3), (row, column)
+    # The check has teeth: next to the bright edges (where clamping lands on the edge cell and the
+    # reset stays put) the clamp rule differs by far more than the tolerance.
+    for row, column in ((1, 1), (1, 4), (5, 1)):
+        clamp = _monte_carlo_on_cells(values, row, column, std, "clamp", rng)
+        assert abs(clamp - expected[row, column]) > 0.03, (row, column)
     assert np.allclose(expected_under_noise(values, 0.0), values)
     assert np.allclose(expected_under_noise(np.ones((5, 7)), 0.2), 1.0)  # probabilities sum to one

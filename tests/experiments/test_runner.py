@@ -12,8 +12,16 @@ from pathlib import Path
 import pytest
 import torch
 
-from ubotorch.cli import main as cli_main
-from ubotorch.experiments.runner import RunSpec, derive_seed, read_jsonl, run_all, run_one, update_experiment
+from ubotorch.experiments.cli import main as cli_main
+from ubotorch.experiments.runner import run_all, run_one
+from ubotorch.experiments.runs import update_experiment
+from ubotorch.experiments.spec import RunSpec
+from ubotorch.records import JsonLines
+from ubotorch.seeding import derive_seed
+
+
+def read_jsonl(path):
+    return JsonLines(path).read_raw()
 
 ROOT = Path(__file__).resolve().parents[2]
 SMOKE = ["--function", "rkhs", "--runs", "1", "--init", "3", "--iters", "3", "--workers", "1", "--quiet", "--no-report"]
@@ -40,7 +48,7 @@ def uninterrupted(tmp_path_factory):
 def test_killed_run_continues_to_the_same_evaluations(uninterrupted, tmp_path):
     out = tmp_path / "killed"
     env = {**os.environ, "PYTHONPATH": f"{ROOT}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
-    command = [sys.executable, "-m", "ubotorch.experiments.synthetic", *SMOKE, "--out", str(out)]
+    command = [sys.executable, "-m", "ubotorch.experiments.cli", "reproduce", "synthetic", *SMOKE, "--out", str(out)]
     process = subprocess.Popen(command, env=env, cwd=ROOT, start_new_session=True)
     log = out / "runs" / "rkhs-bo-000.loop.jsonl"
     deadline = time.time() + 120
@@ -76,8 +84,8 @@ def test_truncated_files_are_completed(uninterrupted, tmp_path):
 
 
 def _spec(problem="rkhs", method="bo", **kw):
-    return RunSpec(problem, method, 0, FACTORY, n_init=2, n_iter=0, input_noise_std=0.01, noise=1e-6,
-                   robustness_samples=10, final_robustness_samples=20, **kw)
+    return RunSpec.create(problem, method, 0, FACTORY, n_iter=0, robustness_samples=10, final_robustness_samples=20,
+                          n_init=2, input_noise_std=0.01, noise=1e-6, **kw)
 
 
 def test_a_failed_run_does_not_stop_the_others(tmp_path):
@@ -110,7 +118,7 @@ def test_another_protocol_in_the_same_folder_is_refused(tmp_path):
     run_file = tmp_path / "runs" / "rkhs-bo-000.jsonl"
     run_file.parent.mkdir()
     run_file.write_text(json.dumps({"type": "spec", "spec": _spec().to_dict()}) + "\n")
-    other = RunSpec("rkhs", "bo", 0, FACTORY, n_init=3, n_iter=0, input_noise_std=0.01, noise=1e-6)
+    other = RunSpec.create("rkhs", "bo", 0, FACTORY, n_iter=0, n_init=3, input_noise_std=0.01, noise=1e-6)
     with pytest.raises(ValueError, match="another protocol"):
         run_one(other, tmp_path)
 

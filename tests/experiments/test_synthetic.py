@@ -3,9 +3,14 @@ import json
 
 import pytest
 
-from ubotorch.cli import main as cli_main
-from ubotorch.experiments.runner import read_jsonl
-from ubotorch.experiments.synthetic import PROTOCOLS, make_specs
+from ubotorch.experiments.cli import main as cli_main
+from ubotorch.experiments.protocols import STUDIES, SYNTHETIC
+from ubotorch.experiments.spec import make_specs
+from ubotorch.records import JsonLines
+
+
+def read_jsonl(path):
+    return JsonLines(path).read_raw()
 
 PNG = b"\x89PNG\r\n\x1a\n"
 SMOKE = ["--runs", "2", "--init", "3", "--iters", "2", "--quiet"]
@@ -60,11 +65,19 @@ def test_reinvocation_skips_finished_runs(results):
 
 
 def test_protocol_is_the_papers():
-    specs = {(s.problem, s.method): s for s in make_specs(["rkhs", "gmix"], runs=1)}
-    rkhs, gmix = specs["rkhs", "ubo"], specs["gmix", "bo"]
-    assert (rkhs.n_init, rkhs.n_iter, rkhs.input_noise_std, rkhs.noise) == (5, 45, 0.01, 1e-6)
-    assert (gmix.n_init, gmix.n_iter, gmix.input_noise_std, gmix.noise) == (30, 90, 0.1, 1e-10)
+    study = STUDIES["synthetic"]
+    specs = {(s.problem, s.method): s for s in make_specs(study.protocols, study.factory, ["rkhs", "gmix"], runs=1)}
+    rkhs, gmix = specs["rkhs", "ubo"].loop, specs["gmix", "bo"].loop
+    assert (rkhs.n_init, specs["rkhs", "ubo"].n_iter, rkhs.input_noise_std, rkhs.noise) == (5, 45, 0.01, 1e-6)
+    assert (gmix.n_init, specs["gmix", "bo"].n_iter, gmix.input_noise_std, gmix.noise) == (30, 90, 0.1, 1e-10)
+    # The authors' fixed signal variance sigma_s per function (REFERENCE section 2): decisive for
+    # BO's exploration, so pinned here for both methods.
+    for method in ("bo", "ubo"):
+        assert specs["rkhs", method].loop.signal_variance == 3.93
+        assert specs["gmix", method].loop.signal_variance == 0.0642
     assert all(s.robustness_samples == s.final_robustness_samples == 100 for s in specs.values())
-    assert all(s.hyperparameters == "mcmc" for s in specs.values())
-    assert specs["rkhs", "bo"].seed == rkhs.seed != specs["gmix", "ubo"].seed
-    assert set(PROTOCOLS) == {"rkhs", "gmix"}
+    assert all(s.loop.hyperparameters == "mcmc" for s in specs.values())
+    assert {(m, specs["rkhs", m].loop.acquisition, specs["rkhs", m].loop.incumbent) for m in ("bo", "ubo")} == {
+        ("bo", "ei", "best"), ("ubo", "uei", "unscented")}
+    assert specs["rkhs", "bo"].seed == specs["rkhs", "ubo"].seed != specs["gmix", "ubo"].seed
+    assert set(SYNTHETIC) == {"rkhs", "gmix"}

@@ -1,5 +1,7 @@
 """Command line interface: ``ubotorch grasp`` and ``ubotorch reproduce {synthetic,grasp,report}``.
 
+Also runnable as ``python -m ubotorch.experiments.cli``.
+
 Each command lives in its own module exposing ``configure_parser(parser)`` and ``main(args)``;
 modules are imported only when their command runs, so ``ubotorch --help`` stays fast.
 """
@@ -10,12 +12,20 @@ import importlib
 import sys
 from typing import Optional, Sequence
 
-# command path -> (module, one-line help)
+__all__ = ["UsageError", "build_parser", "main"]
+
+class UsageError(ValueError):
+    """Bad command-line input: printed as one line naming the option, exit status 2 (as argparse)."""
+
+
+# command path -> (module, one-line help, keyword arguments of the module's configure_parser)
 _COMMANDS = {
-    ("grasp",): ("ubotorch.experiments.grasp_job", "find a safe grasp for one object (the main job)"),
-    ("reproduce", "synthetic"): ("ubotorch.experiments.synthetic", "reproduce the RKHS / G-Mix results"),
-    ("reproduce", "grasp"): ("ubotorch.experiments.grasp", "reproduce the paper's grasp experiments"),
-    ("reproduce", "report"): ("ubotorch.experiments.report", "aggregate a results folder: table, figures"),
+    ("grasp",): ("ubotorch.experiments.grasp_cli", "find a safe grasp for one object (the main job)", {}),
+    ("reproduce", "synthetic"): ("ubotorch.experiments.reproduce", "reproduce the RKHS / G-Mix results",
+                                 {"study": "synthetic"}),
+    ("reproduce", "grasp"): ("ubotorch.experiments.reproduce", "reproduce the paper's grasp experiments",
+                             {"study": "grasp"}),
+    ("reproduce", "report"): ("ubotorch.experiments.report", "aggregate a results folder: table, figures", {}),
 }
 
 
@@ -24,7 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ubotorch", description="Unscented Bayesian Optimization")
     commands = parser.add_subparsers(dest="command", required=True)
     groups = {}
-    for path, (module_name, help_text) in _COMMANDS.items():
+    for path, (module_name, help_text, _) in _COMMANDS.items():
         if len(path) == 1:
             sub = commands.add_parser(path[0], help=help_text, add_help=False)
         else:
@@ -45,9 +55,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     known, _ = parser.parse_known_args(argv)
     module = importlib.import_module(known._module)
     full = argparse.ArgumentParser(prog="ubotorch " + " ".join(known._path), description=known._help)
-    module.configure_parser(full)
+    module.configure_parser(full, **_COMMANDS[tuple(known._path)][2])
     args = full.parse_args(argv[len(known._path):])
-    return int(module.main(args) or 0)
+    try:
+        return int(module.main(args) or 0)
+    except UsageError as error:
+        full.error(str(error))  # prints usage and the message, exits 2
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -11,8 +11,7 @@ problems: synthetic functions or grasp objects) and writes
   a 95% band, BO vs UBO;
 - ``DIR/summary.json``: the table's numbers, p-values and the wall time of the runs.
 
-:func:`figure_functions` draws the paper's Figure 2 (the synthetic functions, their narrow and
-safe optima and a set of sigma points).
+A study's own figures (Figure 2, Figure 5) are drawn by its module (``synthetic``, ``grasp``).
 """
 from __future__ import annotations
 
@@ -23,66 +22,28 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
-import torch
 from matplotlib.figure import Figure
 from scipy import stats
 
-from ubotorch.experiments.runner import read_jsonl
+from .protocols import PAPER_TABLE1
+from .runs import FIGURES, FinishedRun, finished_runs, read_experiment
 
 __all__ = [
-    "FIGURES",
-    "PAPER_TABLE1",
-    "load_runs",
     "confidence_interval",
     "paired_tests",
     "summarize",
     "write_table",
     "plot_problem",
     "make_report",
-    "figure_functions",
     "configure_parser",
     "main",
 ]
 
-FIGURES = ("mean", "worst", "std")
 # Under input noise a good answer has a high mean and worst case and a low spread.
 _HIGHER_IS_BETTER = {"mean": True, "worst": True, "std": False}
 _METHOD_LABELS = {"bo": "BO", "ubo": "UBO"}
 _META_KEYS = ("p_values", "tests", "wall_seconds")  # summary.json's keys that are not problems
-# The paper's Table 1 (BO, UBO) at the last iteration, for comparison (REFERENCE section 4).
-PAPER_TABLE1: Dict[str, Dict[str, Tuple[float, float]]] = {
-    "rkhs": {"mean": (4.863, 4.934), "worst": (2.881, 4.657), "std": (0.554, 0.065)},
-    "gmix": {"mean": (0.080, 0.093), "worst": (0.023, 0.053), "std": (0.027, 0.014)},
-    "bottle": {"mean": (0.550, 0.567), "worst": (0.390, 0.430), "std": (0.077, 0.065)},
-    "mug": {"mean": (0.119, 0.114), "worst": (0.051, 0.059), "std": (0.029, 0.027)},
-    "glass": {"mean": (0.421, 0.452), "worst": (0.080, 0.252), "std": (0.184, 0.087)},
-    "drill": {"mean": (0.101, 0.108), "worst": (0.050, 0.068), "std": (0.030, 0.018)},
-}
-
-
-def load_runs(out_dir: Union[str, Path]) -> Dict[str, Dict[str, Dict[int, Dict[str, Any]]]]:
-    """Finished runs of a folder: ``{problem: {method: {run: run data}}}``.
-
-    Run data: ``iterations`` (the iterations with a robustness record, sorted), one array per
-    figure aligned with them, and ``seconds``. Unfinished runs are left out: their last
-    iteration does not exist yet.
-    """
-    runs: Dict[str, Dict[str, Dict[int, Dict[str, Any]]]] = {}
-    for path in sorted((Path(out_dir) / "runs").glob("*.jsonl")):
-        if path.name.endswith(".loop.jsonl"):
-            continue
-        records = read_jsonl(path)
-        done = [r for r in records if r["type"] == "done"]
-        if not records or not done:
-            continue
-        spec = records[0]["spec"]
-        by_iteration = {r["iteration"]: r for r in records if r["type"] == "robustness"}
-        iterations = sorted(by_iteration)
-        data = {"iterations": np.array(iterations), "seconds": done[-1]["seconds"]}
-        for figure in FIGURES:
-            data[figure] = np.array([by_iteration[i][figure] for i in iterations], dtype=float)
-        runs.setdefault(spec["problem"], {}).setdefault(spec["method"], {})[spec["run"]] = data
-    return runs
+Runs = Dict[str, Dict[int, FinishedRun]]
 
 
 def confidence_interval(values: Sequence[float], level: float = 0.95) -> Tuple[float, float]:
@@ -113,12 +74,8 @@ def paired_tests(bo: Sequence[float], ubo: Sequence[float]) -> Dict[str, float]:
     }
 
 
-def _last(run: Dict[str, Any], figure: str, iteration: int) -> float:
-    return float(run[figure][list(run["iterations"]).index(iteration)])
-
-
-def _common_iterations(methods: Dict[str, Dict[int, Dict[str, Any]]]) -> List[int]:
-    sets = [set(run["iterations"].tolist()) for runs in methods.values() for run in runs.values()]
+def _common_iterations(methods: Dict[str, Runs]) -> List[int]:
+    sets = [set(run.iterations.tolist()) for runs in methods.values() for run in runs.values()]
     return sorted(set.intersection(*sets)) if sets else []
 
 
@@ -132,13 +89,11 @@ def summarize(out_dir: Union[str, Path]) -> Dict[str, Any]:
         "wall_seconds": float or None}``;
         figures are at the last common iteration, averaged over finished runs.
     """
-    out_dir = Path(out_dir)
-    experiment_path = out_dir / "experiment.json"
-    experiment = json.loads(experiment_path.read_text()) if experiment_path.exists() else {}
+    experiment = read_experiment(out_dir)
     summary: Dict[str, Any] = {}
     p_values: Dict[str, Dict[str, float]] = {}
     tests: Dict[str, Dict[str, Any]] = {}
-    runs = load_runs(out_dir)
+    runs = finished_runs(out_dir)
     known = experiment.get("problems", {})  # the order the problems were run in
     order = [p for p in known if p in runs] + sorted(set(runs) - set(known))
     for problem in order:
@@ -151,20 +106,20 @@ def summarize(out_dir: Union[str, Path]) -> Dict[str, Any]:
         for method, method_runs in methods.items():
             entry: Dict[str, Any] = {"ci95": {}}
             for figure in FIGURES:
-                values = [_last(r, figure, last) for r in method_runs.values()]
+                values = [r.at(figure, last) for r in method_runs.values()]
                 entry[figure] = float(np.mean(values))
                 entry["ci95"][figure] = list(confidence_interval(values))
             entry["runs"] = len(method_runs)
             entry["iterations"] = int(last)
-            entry["seconds_per_run"] = float(np.mean([r["seconds"] for r in method_runs.values()]))
+            entry["seconds_per_run"] = float(np.mean([r.done.seconds for r in method_runs.values()]))
             summary[problem][method] = entry
         paired = sorted(set(methods.get("bo", {})) & set(methods.get("ubo", {})))
         p_values[problem] = {}
         tests[problem] = {"p_values": "wilcoxon signed-rank, two-sided", "pairs": len(paired), "ttest": {}}
         for figure in FIGURES:
             result = paired_tests(
-                [_last(methods["bo"][i], figure, last) for i in paired],
-                [_last(methods["ubo"][i], figure, last) for i in paired],
+                [methods["bo"][i].at(figure, last) for i in paired],
+                [methods["ubo"][i].at(figure, last) for i in paired],
             )
             p_values[problem][figure] = result["wilcoxon"]
             tests[problem]["ttest"][figure] = result["ttest"]
@@ -229,7 +184,7 @@ def write_table(summary: Dict[str, Any], path: Union[str, Path], labels: Optiona
     Path(path).write_text("\n".join(lines) + "\n")
 
 
-def plot_problem(methods: Dict[str, Dict[int, Dict[str, Any]]], label: str, path: Union[str, Path]) -> None:
+def plot_problem(methods: Dict[str, Runs], label: str, path: Union[str, Path]) -> None:
     """Mean / worst / std against the iteration, mean over runs with a 95% band, BO vs UBO."""
     iterations = _common_iterations(methods)
     figure = Figure(figsize=(13, 3.6), layout="constrained")
@@ -238,7 +193,7 @@ def plot_problem(methods: Dict[str, Dict[int, Dict[str, Any]]], label: str, path
         for color, method in zip(("C0", "C3"), ("bo", "ubo")):
             if method not in methods:
                 continue
-            values = np.array([[_last(r, name, i) for i in iterations] for r in methods[method].values()])
+            values = np.array([[r.at(name, i) for i in iterations] for r in methods[method].values()])
             mean = values.mean(0)
             bands = np.array([confidence_interval(values[:, j]) for j in range(len(iterations))])
             ax.plot(iterations, mean, color=color, label=f"{_METHOD_LABELS[method]} ({len(values)} runs)")
@@ -258,10 +213,9 @@ def make_report(out_dir: Union[str, Path]) -> Dict[str, Any]:
     """
     out_dir = Path(out_dir)
     summary = summarize(out_dir)
-    experiment_path = out_dir / "experiment.json"
-    labels = json.loads(experiment_path.read_text()).get("problems", {}) if experiment_path.exists() else {}
+    labels = read_experiment(out_dir).get("problems", {})
     write_table(summary, out_dir / "table.md", labels)
-    runs = load_runs(out_dir)
+    runs = finished_runs(out_dir)
     for problem in summary:
         if problem in runs:
             plot_problem(runs[problem], labels.get(problem, problem), out_dir / f"{problem}_iterations.png")
@@ -279,72 +233,6 @@ def _without_nan(value: Any) -> Any:
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
-
-
-def _expected_under_noise(function, X: torch.Tensor, std: float, num_samples: int = 256) -> torch.Tensor:
-    # The robustness protocol on a grid: E f(x + eps), coordinates leaving [0, 1] reset to x's.
-    generator = torch.Generator().manual_seed(0)
-    eps = std * torch.randn(num_samples, X.shape[-1], generator=generator, dtype=X.dtype)
-    samples = X.unsqueeze(-2) + eps
-    samples = torch.where((samples < 0) | (samples > 1), X.unsqueeze(-2).expand_as(samples), samples)
-    return function.evaluate_true(samples).mean(-1)
-
-
-def figure_functions(out: Union[str, Path]) -> Path:
-    """The paper's Figure 2: RKHS and G-Mix with their narrow and safe optima and sigma points.
-
-    The safe optimum is the maximiser of E f(x + eps) under the paper's input noise (0.01 for
-    RKHS, 0.1 for G-Mix); sigma points are the unscented transform's (kappa = 3 - d) there.
-
-    Args:
-        out: folder (``out/functions.png`` is written) or a ``.png`` path.
-
-    Returns:
-        The path of the PNG.
-    """
-    from ubotorch.experiments.synthetic import PROTOCOLS
-    from ubotorch.test_functions import RKHS, GaussianMixture
-    from ubotorch.unscented import UnscentedTransform
-
-    out = Path(out)
-    path = out if out.suffix == ".png" else out / "functions.png"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    figure = Figure(figsize=(12, 4.5), layout="constrained")
-    left, right = figure.subplots(1, 2)
-
-    rkhs, std = RKHS(), PROTOCOLS["rkhs"]["input_noise_std"]
-    x = torch.linspace(0, 1, 2001, dtype=torch.float64).unsqueeze(-1)
-    values, expected = rkhs.evaluate_true(x), _expected_under_noise(rkhs, x, std)
-    narrow, safe = x[values.argmax()], x[expected.argmax()]
-    left.plot(x.squeeze(-1), values, color="k", lw=1, label="f(x)")
-    left.plot(x.squeeze(-1), expected, color="C2", lw=1, ls="--", label=f"E f(x + ε), σx = {std}")
-    for point, color, name in ((narrow, "C0", "narrow"), (safe, "C3", "safe")):
-        sigma = UnscentedTransform(1, std=std).sigma_points(point).squeeze(0)
-        label = f"{name} optimum x = {point.item():.3f}, sigma points"
-        left.plot(sigma[:, 0], rkhs.evaluate_true(sigma), "o", color=color, ms=5, label=label)
-    left.set_title("RKHS")
-    left.set_xlabel("x")
-    left.legend(fontsize=8, loc="lower left")
-
-    gmix, std = GaussianMixture(), PROTOCOLS["gmix"]["input_noise_std"]
-    u = torch.linspace(0, 1, 101, dtype=torch.float64)
-    grid = torch.stack(torch.meshgrid(u, u, indexing="xy"), -1)
-    values, expected = gmix.evaluate_true(grid), _expected_under_noise(gmix, grid, std, num_samples=128)
-    contours = right.contourf(u, u, values, levels=30, cmap="viridis")
-    right.contour(u, u, expected, levels=8, colors="w", linewidths=0.6)
-    figure.colorbar(contours, ax=right, label="f(u)")
-    for values_, color, name in ((values, "C0", "narrow"), (expected, "C3", "safe")):
-        point = grid.reshape(-1, 2)[values_.argmax()]
-        sigma = UnscentedTransform(2, std=std).sigma_points(point).squeeze(0)
-        label = f"{name} optimum ({point[0]:.2f}, {point[1]:.2f}), sigma points"
-        right.plot(sigma[:, 0], sigma[:, 1], "o", color=color, ms=5, mec="w", label=label)
-        right.plot(*point, "*", color=color, ms=14, mec="w")
-    right.set_title(f"G-Mix (white: E f(u + ε), σx = {std})")
-    right.set_xlabel("u1")
-    right.set_ylabel("u2")
-    right.legend(fontsize=8, loc="upper right")
-    figure.savefig(path, dpi=120)
-    return path
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:

@@ -1,122 +1,100 @@
-"""``ubotorch reproduce synthetic``: the paper's RKHS and G-Mix experiments (REFERENCE section 4).
+"""The synthetic problems of the paper (RKHS, G-Mix; REFERENCE section 4) and its Figure 2.
 
-BO (EI, best observation as the answer) against UBO (unscented EI, unscented-outcome answer),
-both with slice-sampled GP hyperparameters, 100 paired runs per function; after every iteration
-the answer's robustness is measured with 100 Monte Carlo samples of the true function.
-
-Also runnable as ``python -m ubotorch.experiments.synthetic``.
+``ubotorch reproduce synthetic`` runs BO against UBO on them under :data:`~ubotorch.experiments.
+protocols.SYNTHETIC`; the runner's workers build each problem by name with :func:`make_problem`.
 """
 from __future__ import annotations
 
 import argparse
-import sys
-from typing import Dict, List, Optional, Sequence
+from pathlib import Path
+from typing import List, Union
 
-from ubotorch.experiments.runner import METHODS, Problem, RunSpec, run_all
+import torch
+
+from ubotorch.evaluation import perturb
 from ubotorch.test_functions import RKHS, GaussianMixture
+from ubotorch.unscented import UnscentedTransform
 
-__all__ = ["PROTOCOLS", "make_problem", "make_specs", "configure_parser", "main"]
+from .protocols import SYNTHETIC
+from .spec import Problem
 
-# REFERENCE section 4 (the paper's protocol) and section 2 (the authors' nugget and fixed signal
-# variance sigma_s per function). A fixed sigma_s matters: with the variance of the observations
-# instead, the GP's prior spread shrinks as samples pile up on the broad peak, and plain BO stops
-# exploring before it finds the narrow one.
-PROTOCOLS: Dict[str, Dict[str, float]] = {
-    "rkhs": {"n_init": 5, "n_iter": 45, "input_noise_std": 0.01, "noise": 1e-6, "signal_variance": 3.93},
-    "gmix": {"n_init": 30, "n_iter": 90, "input_noise_std": 0.1, "noise": 1e-10, "signal_variance": 0.0642},
-}
-_FUNCTIONS = {"rkhs": (RKHS, "RKHS"), "gmix": (GaussianMixture, "G-Mix")}
-# Spelled out, not __name__: under ``python -m`` this module runs as __main__, which workers cannot import.
-_FACTORY = "ubotorch.experiments.synthetic:make_problem"
+__all__ = ["figure_functions", "figures", "make_problem"]
+
+_FUNCTIONS = {"rkhs": RKHS, "gmix": GaussianMixture}
 
 
 def make_problem(name: str) -> Problem:
     """The synthetic problem ``name`` (``"rkhs"`` or ``"gmix"``): noise-free, so objective = truth."""
-    cls, label = _FUNCTIONS[name]
+    if name not in _FUNCTIONS:
+        raise ValueError(f"function must be one of {sorted(_FUNCTIONS)}, got {name!r}")
+    cls = _FUNCTIONS[name]
     function = cls()
-    return Problem(name=name, bounds=cls.bounds, objective=function, true_objective=function, label=label)
+    return Problem(name=name, bounds=cls.bounds, objective=function, true_objective=function,
+                   label=SYNTHETIC[name].label)
 
 
-def make_specs(
-    functions: Sequence[str],
-    runs: int,
-    n_init: Optional[int] = None,
-    n_iter: Optional[int] = None,
-    base_seed: int = 0,
-) -> List[RunSpec]:
-    """BO and UBO specs for ``runs`` paired runs of each function, the paper's protocol.
+def figures(out_dir: Union[str, Path], args: argparse.Namespace) -> List[Path]:
+    """The study's own figures after the report: Figure 2 (``functions.png``)."""
+    return [figure_functions(out_dir)]
+
+
+def _expected_under_noise(function, X: torch.Tensor, std: float, num_samples: int = 256) -> torch.Tensor:
+    """E f(x + eps) on a grid X (... x d), Monte Carlo with the protocol's reset rule."""
+    return function.evaluate_true(perturb(X, std, num_samples, seed=0)).mean(-1)
+
+
+def figure_functions(out: Union[str, Path]) -> Path:
+    """The paper's Figure 2: RKHS and G-Mix with their narrow and safe optima and sigma points.
+
+    The safe optimum is the maximiser of E f(x + eps) under the paper's input noise (0.01 for
+    RKHS, 0.1 for G-Mix); sigma points are the unscented transform's (kappa = 3 - d) there.
 
     Args:
-        functions: names in :data:`PROTOCOLS`.
-        runs: runs per function and method.
-        n_init: override of the initial design size (smoke tests only).
-        n_iter: override of the number of BO iterations (smoke tests only).
-        base_seed: draws a different set of runs.
+        out: folder (``out/functions.png`` is written) or a ``.png`` path.
 
     Returns:
-        Specs ordered function by function, run by run, BO before UBO.
+        The path of the PNG.
     """
-    specs = []
-    for name in functions:
-        protocol = dict(PROTOCOLS[name])
-        loop_options = {"signal_variance": protocol.pop("signal_variance")}
-        protocol["n_init"] = int(n_init if n_init is not None else protocol["n_init"])
-        protocol["n_iter"] = int(n_iter if n_iter is not None else protocol["n_iter"])
-        for run in range(runs):
-            for method in METHODS:
-                specs.append(
-                    RunSpec(
-                        problem=name,
-                        method=method,
-                        run=run,
-                        factory=_FACTORY,
-                        robustness_samples=100,
-                        final_robustness_samples=100,
-                        hyperparameters="mcmc",
-                        base_seed=base_seed,
-                        loop_options=loop_options,
-                        **protocol,
-                    )
-                )
-    return specs
+    from matplotlib.figure import Figure
+
+    out = Path(out)
+    path = out if out.suffix == ".png" else out / "functions.png"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure = Figure(figsize=(12, 4.5), layout="constrained")
+    left, right = figure.subplots(1, 2)
+
+    rkhs, std = RKHS(), SYNTHETIC["rkhs"].loop["input_noise_std"]
+    x = torch.linspace(0, 1, 2001, dtype=torch.float64).unsqueeze(-1)
+    values, expected = rkhs.evaluate_true(x), _expected_under_noise(rkhs, x, std)
+    narrow, safe = x[values.argmax()], x[expected.argmax()]
+    left.plot(x.squeeze(-1), values, color="k", lw=1, label="f(x)")
+    left.plot(x.squeeze(-1), expected, color="C2", lw=1, ls="--", label=f"E f(x + ε), σx = {std}")
+    for point, color, name in ((narrow, "C0", "narrow"), (safe, "C3", "safe")):
+        sigma = UnscentedTransform(1, std=std).sigma_points(point).squeeze(0)
+        label = f"{name} optimum x = {point.item():.3f}, sigma points"
+        left.plot(sigma[:, 0], rkhs.evaluate_true(sigma), "o", color=color, ms=5, label=label)
+    left.set_title("RKHS")
+    left.set_xlabel("x")
+    left.legend(fontsize=8, loc="lower left")
+
+    gmix, std = GaussianMixture(), SYNTHETIC["gmix"].loop["input_noise_std"]
+    u = torch.linspace(0, 1, 101, dtype=torch.float64)
+    grid = torch.stack(torch.meshgrid(u, u, indexing="xy"), -1)
+    values, expected = gmix.evaluate_true(grid), _expected_under_noise(gmix, grid, std, num_samples=128)
+    contours = right.contourf(u, u, values, levels=30, cmap="viridis")
+    right.contour(u, u, expected, levels=8, colors="w", linewidths=0.6)
+    figure.colorbar(contours, ax=right, label="f(u)")
+    for values_, color, name in ((values, "C0", "narrow"), (expected, "C3", "safe")):
+        point = grid.reshape(-1, 2)[values_.argmax()]
+        sigma = UnscentedTransform(2, std=std).sigma_points(point).squeeze(0)
+        label = f"{name} optimum ({point[0]:.2f}, {point[1]:.2f}), sigma points"
+        right.plot(sigma[:, 0], sigma[:, 1], "o", color=color, ms=5, mec="w", label=label)
+        right.plot(*point, "*", color=color, ms=14, mec="w")
+    right.set_title(f"G-Mix (white: E f(u + ε), σx = {std})")
+    right.set_xlabel("u1")
+    right.set_ylabel("u2")
+    right.legend(fontsize=8, loc="upper right")
+    figure.savefig(path, dpi=120)
+    return path
 
 
-def configure_parser(parser: argparse.ArgumentParser) -> None:
-    """Options of ``ubotorch reproduce synthetic``."""
-    parser.add_argument("--function", choices=[*PROTOCOLS, "all"], default="all", help="which function (default: all)")
-    parser.add_argument("--runs", type=int, default=100, help="paired runs per function (default: 100)")
-    parser.add_argument("--workers", type=int, default=2, help="local worker processes (default: 2)")
-    parser.add_argument("--out", default="results/synthetic", help="output folder (default: results/synthetic)")
-    parser.add_argument("--init", type=int, default=None, help="override the initial design size (smoke tests)")
-    parser.add_argument("--iters", type=int, default=None, help="override the number of BO iterations (smoke tests)")
-    parser.add_argument("--seed", type=int, default=0, help="base seed of the set of runs (default: 0)")
-    parser.add_argument("--ray", default=None, metavar="ADDRESS", help="run on a Ray cluster (needs ubotorch[ray])")
-    parser.add_argument("--no-report", action="store_true", help="skip the table and figures at the end")
-    parser.add_argument("--quiet", action="store_true", help="no progress bars")
-
-
-def main(args: argparse.Namespace) -> int:
-    """Run (or resume) the synthetic experiments, then write the report; 1 if any run failed."""
-    functions = list(PROTOCOLS) if args.function == "all" else [args.function]
-    if args.runs < 1:
-        raise SystemExit("--runs must be >= 1")
-    specs = make_specs(functions, args.runs, n_init=args.init, n_iter=args.iters, base_seed=args.seed)
-    outcomes = run_all(specs, args.out, workers=args.workers, ray_address=args.ray, progress=not args.quiet)
-    failed = [s.stem for s, o in zip(specs, outcomes) if o["status"] == "failed"]
-    if failed:
-        print(f"{len(failed)} run(s) failed (see their run files; rerun to resume): {', '.join(failed)}")
-    if not args.no_report:
-        from ubotorch.experiments.report import figure_functions, make_report
-
-        make_report(args.out)
-        figure_functions(args.out)
-        print(f"report written to {args.out}/table.md")
-    return 1 if failed else 0
-
-
-if __name__ == "__main__":
-    _parser = argparse.ArgumentParser(
-        prog="python -m ubotorch.experiments.synthetic", description="Reproduce the RKHS / G-Mix results (BO vs UBO)."
-    )
-    configure_parser(_parser)
-    sys.exit(main(_parser.parse_args()))

@@ -1,0 +1,117 @@
+"""The layers import one way (ARCHITECTURE.md), and no module of the project imports itself back.
+
+tests, benchmarks -> ubotorch.experiments -> simulators -> kinematics; the ubotorch core imports
+none of them, and ``import ubotorch`` loads neither PyBullet nor trimesh.
+"""
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("ubotorch", "simulators", "kinematics")
+CLI_MODULES = {"ubotorch.experiments.cli", "ubotorch.experiments.grasp_cli", "ubotorch.experiments.reproduce"}
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _modules():
+    return {_module_name(p): p for package in PACKAGES for p in (ROOT / package).rglob("*.py")}
+
+
+def _imports(name: str, path: Path, known) -> set:
+    """Project modules ``name`` imports anywhere in its file (module level or inside functions)."""
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            targets = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
+                base = ".".join(anchor + ([base] if base else []))
+            targets = [f"{base}.{alias.name}" for alias in node.names] + [base]
+        else:
+            continue
+        for target in targets:
+            while target and target not in known:
+                target = target.rpartition(".")[0]
+            if target and target != name:
+                found.add(target)
+    return found
+
+
+@pytest.fixture(scope="module")
+def graph():
+    modules = _modules()
+    return {name: _imports(name, path, modules) for name, path in modules.items()}
+
+
+def _layer(module: str) -> str:
+    if module.startswith("ubotorch.experiments"):
+        return "experiments"
+    return module.split(".")[0]
+
+
+def test_layers_import_one_way(graph):
+    allowed = {
+        "ubotorch": {"ubotorch"},
+        "kinematics": {"kinematics"},
+        "simulators": {"simulators", "kinematics"},
+        "experiments": {"experiments", "ubotorch", "simulators", "kinematics"},
+    }
+    wrong = [(m, t) for m, targets in graph.items() for t in targets if _layer(t) not in allowed[_layer(m)]]
+    assert not wrong, f"imports against the layers: {wrong}"
+
+
+def test_no_library_module_imports_a_cli_module(graph):
+    wrong = [(m, t) for m, targets in graph.items() if m not in CLI_MODULES for t in targets if t in CLI_MODULES]
+    assert not wrong, wrong
+
+
+def test_no_import_cycles(graph):
+    # Depth-first search for a back edge; the cycle is reported as the chain of modules.
+    state, stack = {}, []
+
+    def visit(module):
+        state[module] = "open"
+        stack.append(module)
+        for target in sorted(graph.get(module, ())):
+            if state.get(target) == "open":
+                raise AssertionError("import cycle: " + " -> ".join(stack[stack.index(target):] + [target]))
+            if target not in state:
+                visit(target)
+        stack.pop()
+        state[module] = "done"
+
+    for module in sorted(graph):
+        if module not in state:
+            visit(module)
+
+
+def test_the_cycle_check_has_teeth():
+    with pytest.raises(AssertionError, match="a -> b -> a"):
+        test_no_import_cycles({"a": {"b"}, "b": {"a"}})
+
+
+def test_import_ubotorch_loads_no_simulator():
+    code = ("import sys, ubotorch, ubotorch.loop, ubotorch.acquisition, ubotorch.unscented, ubotorch.evaluation; "
+            "from ubotorch import BayesianOptimizer, RKHS; "
+            "print(sorted(m for m in ('pybullet', 'trimesh', 'kinematics', 'simulators', 'ubotorch.experiments', "
+            "'botorch') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
+
+
+def test_a_bad_option_is_refused_before_torch_loads():
+    code = ("import sys\nfrom ubotorch.experiments.cli import main\ntry:\n    main(['grasp', '--iters', '-3'])\n"
+            "except SystemExit as exit:\n    print(exit.code, 'torch' in sys.modules, 'pybullet' in sys.modules)")
+    result = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
+    assert result.stdout.split() == ["2", "False", "False"]
+    assert "--iters must be >= 0" in result.stderr

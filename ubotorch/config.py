@@ -1,0 +1,164 @@
+"""The loop's options, defined once: a frozen, validated :class:`LoopConfig`, and the paper's presets.
+
+``BayesianOptimizer`` takes a ``LoopConfig`` (or the same options as keywords), its log writes
+the config as its first line and ``resume`` reads it back, and the experiment runner builds its
+runs from :data:`PRESETS`, so every option is named, defaulted and checked here only.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+from typing import Any, Callable, Dict, Optional, Union
+
+from torch import nn
+
+__all__ = ["KERNELS", "LoopConfig", "PRESETS"]
+
+#: Kernel names the loop accepts (built by ``ubotorch.models``).
+KERNELS = ("matern52", "rbf")
+
+AcquisitionLike = Union[str, Callable[..., nn.Module]]
+
+
+def _finite(value: Any) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _whole(value: Any) -> bool:
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
+
+
+@dataclasses.dataclass(frozen=True)
+class LoopConfig:
+    """Every option of one (unscented) BO run.
+
+    Attributes:
+        acquisition: a registry name ("uei", "ei", ...), a class or a factory; built with the
+            keyword arguments it declares among model, best_f, transform, maximize, beta.
+        input_noise_std: sigma_x of the isotropic input noise, in normalised units (>= 0).
+        incumbent: "unscented" (argmax of the unscented outcome over observed points, the
+            paper) or "best" (the best observation).
+        hyperparameters: "mcmc" (slice sampling, the paper), "map" or "fixed".
+        n_init: number of Latin-hypercube initial points (>= 1).
+        seed: seed of every random choice of the run.
+        maximize: maximise (True) or minimise the objective.
+        noise: GP nugget (relative to the signal variance, as in BayesOpt).
+        signal_variance: fixed GP signal variance in the objective's units (the authors'
+            ``sigma_s``); None uses the variance of the observations.
+        on_failure: an evaluation that raises or returns a non-finite value is recorded as a
+            failure and then "raise" re-raises, "skip" leaves the point out of the model, and a
+            float enters the model as that point's value.
+        num_samples: hyperparameter samples m for "mcmc".
+        burn_in: slice-sampling burn-in at every refit (the chain continues between refits).
+        kernel: "matern52" or "rbf".
+        kappa: unscented-transform kappa (None: 3 - d).
+        beta: UCB exploration weight (for "ucb", "uucb").
+        num_restarts: L-BFGS-B starts of the acquisition optimiser.
+        raw_samples: Sobol candidates the starts are picked from.
+    """
+
+    acquisition: AcquisitionLike = "uei"
+    input_noise_std: float = 0.01
+    incumbent: str = "unscented"
+    hyperparameters: str = "mcmc"
+    n_init: int = 5
+    seed: int = 0
+    maximize: bool = True
+    noise: float = 1e-6
+    signal_variance: Optional[float] = None
+    on_failure: Union[str, float] = "raise"
+    num_samples: int = 10
+    burn_in: int = 100
+    kernel: str = "matern52"
+    kappa: Optional[float] = None
+    beta: float = 2.0
+    num_restarts: int = 10
+    raw_samples: int = 512
+
+    def __post_init__(self) -> None:
+        problems = [f"{name} must be {expected}, got {getattr(self, name)!r}"
+                    for name, valid, expected in self._rules() if not valid(getattr(self, name))]
+        if isinstance(self.acquisition, str) and not problems:
+            from .acquisition import get_acquisition  # the registry knows the names
+
+            try:
+                get_acquisition(self.acquisition)
+            except KeyError as error:
+                problems.append(f"acquisition: {error.args[0]}")
+        if problems:
+            raise ValueError("; ".join(problems))
+        # Store plain Python numbers, so the log and a resumed run see the same values.
+        for name in ("input_noise_std", "noise", "beta"):
+            object.__setattr__(self, name, float(getattr(self, name)))
+        for name in ("seed", "num_samples", "burn_in", "num_restarts", "raw_samples"):
+            object.__setattr__(self, name, int(getattr(self, name)))
+        object.__setattr__(self, "maximize", bool(self.maximize))
+        if self.signal_variance is not None:
+            object.__setattr__(self, "signal_variance", float(self.signal_variance))
+
+    @staticmethod
+    def _rules():
+        """(option, check, what it must be): one line per option."""
+        return (
+            ("acquisition", lambda v: isinstance(v, str) or callable(v), "a registry name, a class or a factory"),
+            ("input_noise_std", lambda v: _finite(v) and v >= 0, "a finite float >= 0"),
+            ("incumbent", lambda v: v in ("unscented", "best"), "'unscented' or 'best'"),
+            ("hyperparameters", lambda v: v in ("mcmc", "map", "fixed"), "'mcmc', 'map' or 'fixed'"),
+            ("n_init", lambda v: _whole(v) and v >= 1, "an int >= 1"),
+            ("seed", lambda v: _whole(v), "an int"),
+            ("maximize", lambda v: isinstance(v, bool), "a bool"),
+            ("noise", lambda v: _finite(v) and v >= 0, "a finite float >= 0"),
+            ("signal_variance", lambda v: v is None or (_finite(v) and v > 0), "None or a finite float > 0"),
+            ("on_failure", lambda v: v in ("raise", "skip") or _finite(v), "'raise', 'skip' or a finite float"),
+            ("num_samples", lambda v: _whole(v) and v >= 1, "an int >= 1"),
+            ("burn_in", lambda v: _whole(v) and v >= 0, "an int >= 0"),
+            ("kernel", lambda v: v in KERNELS, f"one of {list(KERNELS)}"),
+            ("kappa", lambda v: v is None or _finite(v), "None or a finite float"),
+            ("beta", lambda v: _finite(v) and v >= 0, "a finite float >= 0"),
+            ("num_restarts", lambda v: _whole(v) and v >= 1, "an int >= 1"),
+            ("raw_samples", lambda v: _whole(v) and v >= 1, "an int >= 1"),
+        )
+
+    def replace(self, **changes: Any) -> "LoopConfig":
+        """A copy with ``changes`` applied (validated); unknown option names are an error."""
+        unknown = sorted(set(changes) - {f.name for f in dataclasses.fields(self)})
+        if unknown:
+            raise TypeError(f"unknown loop option(s) {unknown}; the options are {[f.name for f in dataclasses.fields(self)]}")
+        return dataclasses.replace(self, **changes)
+
+    @property
+    def acquisition_is_name(self) -> bool:
+        """Whether ``acquisition`` is a registry name (a resumed run can rebuild it alone)."""
+        return isinstance(self.acquisition, str)
+
+    def to_dict(self) -> Dict[str, Any]:
+        """JSON form (the log's config line); a custom acquisition is written as its import path."""
+        data = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        if not self.acquisition_is_name:
+            acquisition = self.acquisition
+            data["acquisition"] = f"{acquisition.__module__}.{getattr(acquisition, '__qualname__', repr(acquisition))}"
+        return {"acquisition": data.pop("acquisition"), "acquisition_is_name": self.acquisition_is_name, **data}
+
+    @classmethod
+    def from_dict(cls, data: Dict[str, Any], acquisition: Optional[AcquisitionLike] = None) -> "LoopConfig":
+        """Inverse of :meth:`to_dict`; a run with a custom acquisition needs it passed again.
+
+        Raises:
+            ValueError: the run used a custom acquisition and ``acquisition`` is None.
+        """
+        data = dict(data)
+        if data.pop("acquisition_is_name"):
+            acquisition = acquisition or data["acquisition"]
+        elif acquisition is None:
+            raise ValueError(f"the run used a custom acquisition ({data['acquisition']}); pass it as acquisition=")
+        data["acquisition"] = acquisition
+        return cls(**data)
+
+
+#: The paper's two contenders: BO = EI with the best observation as the answer; UBO = unscented
+#: EI with the argmax of the unscented outcome over the observed points as the answer.
+PRESETS: Dict[str, LoopConfig] = {
+    "bo": LoopConfig(acquisition="ei", incumbent="best"),
+    "ubo": LoopConfig(acquisition="uei", incumbent="unscented"),
+}

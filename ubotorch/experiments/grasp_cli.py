@@ -1,0 +1,142 @@
+"""``ubotorch grasp``: find a safe grasp for one object (the main job), from the command line.
+
+Every option is checked first, before the heavy modules load and before any file is written
+(``grasp_options``); then :func:`~ubotorch.experiments.grasp_job.run_grasp_job` runs the job,
+:func:`~ubotorch.experiments.grasp_job.write_outputs` writes its files, and the chosen grasp is
+printed next to the best single observation under the same pose errors.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any, Callable, Dict, Sequence
+
+from .cli import UsageError
+from .grasp_options import GraspJobOptions
+
+__all__ = ["configure_parser", "main"]
+
+_DEFAULTS = GraspJobOptions()
+
+
+def configure_parser(parser: argparse.ArgumentParser) -> None:
+    """Options of ``ubotorch grasp``."""
+    add = parser.add_argument
+    add("--object", default=_DEFAULTS.object, help="bottle, mug, glass, drill or a mesh file (default: bottle)")
+    add("--method", choices=("ubo", "bo"), default=_DEFAULTS.method, help="UBO (safe) or plain BO (default: ubo)")
+    add("--dims", type=int, default=_DEFAULTS.dims, metavar="2..6",
+        help="pose parameters optimised: dx dy [dz rx ry rz] (default: 2)")
+    add("--facet", type=int, default=None, help="OBB facet 0..5 (default: the object's)")
+    add("--thumb", type=int, default=None, help="thumb direction 0..3 (default: the object's)")
+    add("--init", type=int, default=_DEFAULTS.init, help=f"initial Latin-hypercube grasps (default: {_DEFAULTS.init})")
+    add("--iters", type=int, default=_DEFAULTS.iters, help=f"BO iterations after them (default: {_DEFAULTS.iters})")
+    add("--input-noise", type=float, default=_DEFAULTS.input_noise,
+        help=f"sigma_x of the pose error, normalised units (default: {_DEFAULTS.input_noise:g})")
+    add("--metric", choices=("simox", "ferrari-canny"), default=_DEFAULTS.metric, help="grasp quality")
+    add("--acquisition", default=None, metavar="NAME",
+        help="a registered acquisition instead of the method's (EI for bo, UEI for ubo)")
+    add("--plugin", action="append", default=[], metavar="MODULE_OR_FILE",
+        help="import a module (dotted path) or a .py file first, which registers acquisitions; repeatable")
+    add("--seed", type=int, default=_DEFAULTS.seed, help="seed of the run (default: 0)")
+    add("--out", default=None, help="output folder (default: out/grasp-<object>-<method>)")
+    add("--resume", action="store_true", help="continue the run in --out (starts one if there is none)")
+    add("--robustness-samples", type=int, default=_DEFAULTS.robustness_samples,
+        help=f"noisy grasps for the final robustness check (default: {_DEFAULTS.robustness_samples})")
+    add("--map-resolution", type=int, default=_DEFAULTS.map_resolution,
+        help=f"grid cells per side of quality_map.png, 2-D only; 0: no map (default: {_DEFAULTS.map_resolution})")
+    add("--quiet", action="store_true", help="no progress output")
+
+
+def _options(args: argparse.Namespace) -> GraspJobOptions:
+    values = {key: value for key, value in vars(args).items() if not key.startswith("_")}
+    values["plugins"] = tuple(values.pop("plugin"))
+    options = GraspJobOptions(**values)
+    problems = options.problems()
+    if problems:
+        raise UsageError("; ".join(problems))
+    return options
+
+
+def _progress(quiet: bool) -> Callable[[str, int], Callable[[], None]]:
+    from tqdm.auto import tqdm
+
+    bars = []
+
+    def step(description: str, total: int) -> Callable[[], None]:
+        for bar in bars:
+            bar.close()
+        bar = tqdm(total=total, desc=description, disable=quiet, leave=True, file=sys.stderr)
+        bars.append(bar)
+        return lambda: bar.update(1)
+
+    return step
+
+
+def _load_acquisitions(options: GraspJobOptions) -> None:
+    from ubotorch.acquisition import get_acquisition, load_entry_point_plugins, load_plugin
+
+    for plugin in options.plugins:
+        try:
+            load_plugin(plugin)
+        except (ImportError, ValueError, OSError) as error:
+            raise UsageError(f"--plugin {plugin!r}: {error}") from None
+    load_entry_point_plugins()
+    if options.acquisition is not None:
+        try:
+            get_acquisition(options.acquisition)
+        except KeyError as error:
+            raise UsageError(f"--acquisition: {error.args[0]}") from None
+
+
+def main(args: argparse.Namespace) -> int:
+    """Check the options, run (or resume) the job, write its files, print the comparison."""
+    options = _options(args)
+    _load_acquisitions(options)
+    from .grasp_job import build_objective, run_grasp_job, write_outputs
+
+    try:
+        objective = build_objective(options)
+    except (FileNotFoundError, ValueError) as error:
+        raise UsageError(f"--object {options.object!r}: cannot set up a grasp: {error}") from None
+    progress = _progress(options.quiet)
+    try:
+        job = run_grasp_job(options, objective, progress)
+    except RuntimeError as error:
+        print(f"ubotorch grasp: {error}", file=sys.stderr)
+        return 1
+    summary = write_outputs(job, progress)
+    progress("done", 0)
+    failures = f", {len(summary['failed'])} failed simulation(s) scored 0" if summary["failed"] else ""
+    print(f"\n{options.label}: {summary['evaluations']} grasps{failures}, {job.seconds:.0f} s\n")
+    print(_table(summary, options.method))
+    maps = ", quality_map.png" if job.landscape is not None else ""
+    print(f"\nwritten to {options.out_dir}/: result.json, history.jsonl, job.json, convergence.png, grasp.png{maps}")
+    return 0
+
+
+def _table(summary: Dict[str, Any], method: str) -> str:
+    chosen, best = summary, summary["best_observed"]
+
+    def row(label: str, fn: Callable[[Dict[str, Any]], str]) -> str:
+        return f"{label:<28}{fn(chosen):<34}{fn(best)}"
+
+    def vector(values: Sequence[float], fmt: str) -> str:
+        return ", ".join(format(v, fmt) for v in values)
+
+    samples = chosen["robustness"]["samples"]
+    lines = [
+        row("", lambda d: ("UBO incumbent (max UO)" if method == "ubo" else "BO incumbent (= best obs.)")
+            if d is chosen else "best single observation"),
+        row(f"parameters ({', '.join(summary['parameters'])})", lambda d: vector(d.get("x_best", d.get("x")), ".3f")),
+        row("hand position (mm)", lambda d: vector(d["hand_position_mm"], ".1f")),
+        row("hand quaternion (xyzw)", lambda d: vector(d["hand_quaternion_xyzw"], ".3f")),
+        row("observed quality", lambda d: f"{d['quality']:.4f}"),
+        row("predicted UO", lambda d: "n/a" if d["predicted_uo"] is None else f"{d['predicted_uo']:.4f}"),
+    ]
+    names = {"mean": "mean", "worst": "worst", "std": "std", "q10": "10% quantile", "cvar10": "mean of worst 10%"}
+    for key, name in names.items():
+        lines.append(row(f"{name} over {samples} grasps", lambda d, k=key: f"{d['robustness'][k]:.4f}"))
+    lines.append(row("force closure", lambda d: f"{100 * d['robustness']['force_closure']:.0f}% of {samples}"))
+    lines.append(f"(robustness: the same {samples} pose errors, sigma_x = {summary['job']['input_noise']:g}, "
+                 "for both grasps)")
+    return "\n".join(lines)

@@ -1,0 +1,137 @@
+"""The main job's options, checked before anything heavy is imported or any file is written.
+
+Cheap on purpose (no torch, no PyBullet): ``ubotorch grasp`` validates every option here first,
+so a typo costs milliseconds, names the option, and leaves nothing behind.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Tuple
+
+from simulators.catalog import OBJECT_NAMES
+
+from .protocols import GRASP
+
+__all__ = ["JOB_KEYS", "GraspJobOptions"]
+
+# Options that define a run: a resumed run must use the same ones (--iters may grow).
+JOB_KEYS = ("object", "method", "dims", "facet", "thumb", "init", "input_noise", "metric", "seed")
+_DEFAULT = GRASP[OBJECT_NAMES[0]]
+
+
+@dataclasses.dataclass(frozen=True)
+class GraspJobOptions:
+    """One ``ubotorch grasp`` job (the CLI's options, same names).
+
+    Attributes:
+        object: a built-in object name or a mesh file.
+        method: "ubo" (safe) or "bo" (``ubotorch.config.PRESETS``).
+        dims: pose parameters optimised, 2..6 (dx dy [dz rx ry rz]).
+        facet, thumb: OBB facet 0..5 and thumb direction 0..3 (None: the object's default).
+        init, iters: initial Latin-hypercube grasps and BO iterations after them.
+        input_noise: sigma_x of the pose error, normalised units.
+        metric: "simox" or "ferrari-canny".
+        seed: seed of the run.
+        out: output folder (None: ``out/grasp-<object>-<method>``).
+        resume: continue the run in ``out``.
+        robustness_samples: noisy grasps of the final robustness check.
+        map_resolution: cells per side of the quality map (2-D only; 0: none).
+        acquisition: a registry name replacing the method's acquisition (None: the preset's).
+        plugins: modules or files to import first (they register acquisitions).
+        quiet: no progress output.
+    """
+
+    object: str = OBJECT_NAMES[0]
+    method: str = "ubo"
+    dims: int = 2
+    facet: Optional[int] = None
+    thumb: Optional[int] = None
+    init: int = _DEFAULT.loop["n_init"]
+    iters: int = _DEFAULT.n_iter
+    input_noise: float = _DEFAULT.loop["input_noise_std"]
+    metric: str = "simox"
+    seed: int = 0
+    out: Optional[str] = None
+    resume: bool = False
+    robustness_samples: int = 100
+    map_resolution: int = 30
+    acquisition: Optional[str] = None
+    plugins: Tuple[str, ...] = ()
+    quiet: bool = False
+
+    @property
+    def label(self) -> str:
+        """The object's name: built-in, or the mesh file's stem."""
+        return self.object if self.object in OBJECT_NAMES else Path(self.object).stem
+
+    @property
+    def out_dir(self) -> Path:
+        """The output folder."""
+        return Path(self.out or os.path.join("out", f"grasp-{self.label}-{self.method}"))
+
+    def job(self) -> Dict[str, Any]:
+        """The options that define the run (``job.json``; a resume must match them)."""
+        data = {key: getattr(self, key) for key in JOB_KEYS}
+        data["object"] = self.object if self.object in OBJECT_NAMES else os.path.abspath(self.object)
+        return data
+
+    def problems(self) -> List[str]:
+        """One message per broken option (empty when all are fine); no file is touched."""
+        rules = [
+            ("--object", self._object_problem()),
+            ("--method", None if self.method in ("ubo", "bo") else "must be 'ubo' or 'bo'"),
+            ("--dims", None if 2 <= self.dims <= 6 else "must be in 2..6"),
+            ("--facet", None if self.facet is None or 0 <= self.facet <= 5 else "must be in 0..5"),
+            ("--thumb", None if self.thumb is None or 0 <= self.thumb <= 3 else "must be in 0..3"),
+            ("--init", None if self.init >= 1 else "must be >= 1"),
+            ("--iters", None if self.iters >= 0 else "must be >= 0"),
+            ("--input-noise", None if math.isfinite(self.input_noise) and self.input_noise >= 0
+             else "must be a finite number >= 0"),
+            ("--metric", None if self.metric in ("simox", "ferrari-canny") else "must be 'simox' or 'ferrari-canny'"),
+            ("--robustness-samples", None if self.robustness_samples >= 2 else "must be >= 2"),
+            ("--map-resolution", None if self.map_resolution >= 0 else "must be >= 0"),
+            ("--out", self._out_problem()),
+            ("--plugin", next((f"{p!r} does not exist" for p in self.plugins
+                               if p.endswith(".py") and not os.path.isfile(p)), None)),
+        ]
+        return [f"{flag} {message}, got {self._given(flag)!r}" for flag, message in rules if message]
+
+    def _given(self, flag: str) -> Any:
+        name = flag[2:].replace("-", "_")
+        return self.out_dir if name == "out" else (self.plugins if name == "plugin" else getattr(self, name))
+
+    def _object_problem(self) -> Optional[str]:
+        if self.object in OBJECT_NAMES:
+            return None
+        if not os.path.splitext(self.object)[1]:
+            return f"must be one of {', '.join(OBJECT_NAMES)} or a mesh file"
+        return None if os.path.isfile(self.object) else "is not a built-in object and the file is not found"
+
+    def _out_problem(self) -> Optional[str]:
+        out = self.out_dir
+        if out.exists() and not out.is_dir():
+            return "is a file, not a folder"
+        ancestor = out
+        while not ancestor.exists():
+            ancestor = ancestor.parent
+        if not ancestor.is_dir() or not os.access(ancestor, os.W_OK | os.X_OK):
+            return f"cannot be created ({ancestor} is not a writable folder)"
+        history = out / "history.jsonl"
+        if history.exists() and not self.resume:
+            return f"already holds a run ({history}): use --resume to continue it, or another --out"
+        job_path = out / "job.json"
+        if self.resume and job_path.exists():
+            try:
+                previous = json.loads(job_path.read_text())
+            except ValueError:
+                return f"holds an unreadable {job_path}"
+            job = self.job()
+            changed = [f"--{k.replace('_', '-')} {previous.get(k)!r} -> {job[k]!r}" for k in JOB_KEYS
+                       if previous.get(k) != job[k]]
+            if changed:
+                return f"holds a run with other options, which --resume cannot change: {', '.join(changed)}"
+        return None

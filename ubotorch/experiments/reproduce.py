@@ -1,0 +1,71 @@
+"""``ubotorch reproduce synthetic|grasp``: run (or resume) a study, then write its report.
+
+One parser and one main for every study of :data:`~ubotorch.experiments.protocols.STUDIES`;
+the study is picked by ``args.study`` (set by the command line's table).
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+
+from .protocols import STUDIES
+
+__all__ = ["configure_parser", "main"]
+
+
+def configure_parser(parser: argparse.ArgumentParser, study: str) -> None:
+    """Options of ``ubotorch reproduce <study>``."""
+    spec = STUDIES[study]
+    names = list(spec.protocols)
+    parser.set_defaults(study=study)
+    parser.add_argument(spec.problem_flag, dest="problems", nargs="+", choices=[*names, "all"], default=["all"],
+                        metavar="NAME", help=f"{', '.join(names)} or all (default: all)")
+    parser.add_argument("--runs", type=int, default=spec.default_runs,
+                        help=f"paired runs per problem (default: {spec.default_runs})")
+    parser.add_argument("--workers", type=int, default=2, help="local worker processes (default: 2)")
+    parser.add_argument("--out", default=spec.default_out,
+                        help=f"output folder (default: {spec.default_out}; the committed results are in "
+                             f"results/{study}, pass --out results/{study} to extend them)")
+    parser.add_argument("--init", type=int, default=None, help="override the initial design size (smoke tests)")
+    parser.add_argument("--iters", type=int, default=None, help="override the number of BO iterations (smoke tests)")
+    parser.add_argument("--seed", type=int, default=0, help="base seed of the set of runs (default: 0)")
+    parser.add_argument("--ray", default=None, metavar="ADDRESS",
+                        help="run on a Ray cluster: an address, 'auto' or 'local' (needs ubotorch[ray])")
+    if study == "grasp":
+        parser.add_argument("--figure-run", type=int, default=None,
+                            help="run index of the grasp pictures (default: the largest worst-case gain)")
+    parser.add_argument("--no-report", action="store_true", help="skip the table and figures at the end")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def _check(args: argparse.Namespace) -> None:
+    rules = [("--runs", args.runs, 1), ("--workers", args.workers, 1), ("--init", args.init, 1),
+             ("--iters", args.iters, 0)]
+    for flag, value, least in rules:
+        if value is not None and value < least:
+            raise SystemExit(f"ubotorch reproduce {args.study}: {flag} must be >= {least}, got {value}")
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run (or resume) the study's runs, then write the report; 1 if any run failed."""
+    _check(args)
+    from .report import make_report
+    from .runner import run_all
+    from .spec import make_specs
+
+    study = STUDIES[args.study]
+    problems = list(study.protocols) if "all" in args.problems else list(dict.fromkeys(args.problems))
+    specs = make_specs(study.protocols, study.factory, problems, args.runs, n_init=args.init, n_iter=args.iters,
+                       base_seed=args.seed)
+    outcomes = run_all(specs, args.out, workers=args.workers, ray_address=args.ray, progress=not args.quiet)
+    failed = [s.stem for s, o in zip(specs, outcomes) if o["status"] == "failed"]
+    if failed:
+        print(f"{len(failed)} run(s) failed (see their run files; rerun to resume): {', '.join(failed)}")
+    if not args.no_report:
+        make_report(args.out)
+        written = []
+        if study.figures is not None:
+            module, function = study.figures.split(":")
+            written = getattr(importlib.import_module(module), function)(args.out, args)
+        print(f"report written to {args.out}/table.md; figures: {', '.join(p.name for p in written) or 'none'}")
+    return 1 if failed else 0

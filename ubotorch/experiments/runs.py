@@ -1,0 +1,114 @@
+"""The files of an experiment folder, and the one reader of finished runs.
+
+Under ``out_dir/runs/`` every run has two JSON-lines files (``stem = problem-method-run``):
+
+- ``stem.loop.jsonl``: the BO loop's own log, from which ``BayesianOptimizer.resume`` continues;
+- ``stem.jsonl``: the run file: a ``spec`` line, one ``robustness`` line per BO iteration,
+  ``error`` lines for failed attempts and a final ``done`` line (``ubotorch.records``).
+
+``out_dir/experiment.json`` keeps the problems in the order they were run and the wall time of
+every invocation.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Tuple, Union
+
+import numpy as np
+
+from ubotorch.records import DoneRecord, JsonLines, RobustnessRecord
+
+from .spec import RunSpec
+
+__all__ = ["FIGURES", "FinishedRun", "finished_runs", "read_experiment", "run_files", "update_experiment"]
+
+PathLike = Union[str, os.PathLike]
+#: The robustness figures of every iteration.
+FIGURES = ("mean", "worst", "std")
+
+
+def run_files(out_dir: PathLike, spec: RunSpec) -> Tuple[JsonLines, JsonLines]:
+    """``(run file, loop log)`` of ``spec`` under ``out_dir``."""
+    runs = Path(out_dir) / "runs"
+    return JsonLines(runs / f"{spec.stem}.jsonl"), JsonLines(runs / f"{spec.stem}.loop.jsonl")
+
+
+@dataclasses.dataclass
+class FinishedRun:
+    """A finished run as the reports read it.
+
+    Attributes:
+        spec: the run's spec line (a dict: problem, method, run, input_noise_std, ...).
+        done: its ``done`` record (final answer, final robustness, wall time).
+        iterations: the iterations with a robustness record, sorted.
+        figures: per figure in :data:`FIGURES`, the values aligned with ``iterations``.
+    """
+
+    spec: Dict[str, Any]
+    done: DoneRecord
+    iterations: np.ndarray
+    figures: Dict[str, np.ndarray]
+
+    def at(self, figure: str, iteration: int) -> float:
+        """The value of ``figure`` at ``iteration``."""
+        return float(self.figures[figure][list(self.iterations).index(iteration)])
+
+
+def finished_runs(out_dir: PathLike, problem: Optional[str] = None) -> Dict[str, Dict[str, Dict[int, FinishedRun]]]:
+    """The finished runs of a folder: ``{problem: {method: {run: FinishedRun}}}``.
+
+    Unfinished runs are left out: their last iteration does not exist yet.
+
+    Args:
+        out_dir: experiment folder.
+        problem: only this problem's runs.
+    """
+    found: Dict[str, Dict[str, Dict[int, FinishedRun]]] = {}
+    pattern = f"{problem}-*.jsonl" if problem else "*.jsonl"
+    for path in sorted((Path(out_dir) / "runs").glob(pattern)):
+        if path.name.endswith(".loop.jsonl"):
+            continue
+        records = JsonLines(path).read()
+        done = [r for r in records if isinstance(r, DoneRecord)]
+        if not records or not done:
+            continue
+        spec = records[0]["spec"]
+        by_iteration = {r.iteration: r for r in records if isinstance(r, RobustnessRecord)}
+        iterations = sorted(by_iteration)
+        figures = {f: np.array([by_iteration[i][f] for i in iterations], dtype=float) for f in FIGURES}
+        run = FinishedRun(spec, done[-1], np.array(iterations), figures)
+        found.setdefault(spec["problem"], {}).setdefault(spec["method"], {})[spec["run"]] = run
+    return found
+
+
+def read_experiment(out_dir: PathLike) -> Dict[str, Any]:
+    """``experiment.json`` of a folder (problems -> labels, sessions, wall time), empty if none."""
+    path = Path(out_dir) / "experiment.json"
+    return json.loads(path.read_text()) if path.exists() else {"problems": {}, "sessions": []}
+
+
+def update_experiment(out_dir: PathLike, problems: Dict[str, str], session: Optional[Dict[str, Any]] = None) -> None:
+    """Record problems (name -> label, in order) and a session in ``experiment.json``.
+
+    A session whose ``"started"`` matches a recorded one replaces it: an invocation re-records
+    itself after every finished run, so one that is killed still counts the time it spent.
+    """
+    path = Path(out_dir) / "experiment.json"
+    data = read_experiment(out_dir)
+    for name, label in problems.items():
+        data["problems"].setdefault(name, label)
+    if session is not None:
+        sessions: List[Dict[str, Any]] = data["sessions"]
+        started = session.get("started")
+        same = next((i for i, s in enumerate(sessions) if started is not None and s.get("started") == started), None)
+        if same is None:
+            sessions.append(session)
+        else:
+            sessions[same] = session
+    data["wall_seconds"] = sum(s["wall_seconds"] for s in data["sessions"])
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(data, indent=2))
+    os.replace(tmp, path)  # atomic: a kill never leaves a half-written file

@@ -1,0 +1,171 @@
+"""What a run is: the problem it optimises and its :class:`RunSpec` (method, index, protocol).
+
+A run's loop options are a :class:`~ubotorch.config.LoopConfig`: the method's preset
+(``PRESETS["bo"]`` or ``PRESETS["ubo"]``) with the protocol's options on top and the seed derived
+from (problem, run, base seed), so BO and UBO of one index share their initial design.
+"""
+from __future__ import annotations
+
+import dataclasses
+import functools
+import importlib
+from typing import Any, Callable, Dict, List, Optional, Sequence
+
+from torch import Tensor
+
+from ubotorch.config import PRESETS, LoopConfig
+from ubotorch.seeding import derive_seed
+
+from .protocols import Protocol
+
+__all__ = ["Problem", "RunSpec", "load_problem", "make_specs"]
+
+# Loop options a run file's spec line stores as fields of their own; the others that differ
+# from the method's preset go to its ``loop_options`` (the layout of the committed run files).
+_FLAT_OPTIONS = ("n_init", "input_noise_std", "noise", "hyperparameters")
+
+
+@dataclasses.dataclass
+class Problem:
+    """What a run optimises.
+
+    Attributes:
+        name: short identifier used in file names and summaries (``"rkhs"``, ``"bottle"``).
+        bounds: 2 x d box of the objective's inputs (user units).
+        objective: what the BO loop evaluates: one point (d, user units) -> float.
+        true_objective: what robustness is measured on (the noise-free function of a benchmark,
+            a failure-tolerant simulator); defaults to ``objective``.
+        label: display name for tables and figures; defaults to ``name``.
+    """
+
+    name: str
+    bounds: Tensor
+    objective: Callable[[Tensor], Any]
+    true_objective: Optional[Callable[[Tensor], Any]] = None
+    label: Optional[str] = None
+
+
+@dataclasses.dataclass(frozen=True)
+class RunSpec:
+    """One run of one method on one problem, with its protocol.
+
+    Attributes:
+        problem: problem name, passed to ``factory``.
+        method: a preset name (``"bo"`` or ``"ubo"``, ``ubotorch.config.PRESETS``).
+        run: run index; with ``problem`` and ``base_seed`` it fixes the seed.
+        factory: ``"module:function"``; ``function(problem) -> Problem`` is called in the worker
+            (problems such as simulators need not be picklable).
+        n_iter: BO iterations after the initial design.
+        loop: the loop's configuration; its seed is set from (problem, run, base_seed).
+        robustness_samples: Monte Carlo samples of the robustness measure at every iteration.
+        final_robustness_samples: samples at the last iteration (the table's figures).
+        base_seed: offsets every derived seed, to draw a fresh set of runs.
+    """
+
+    problem: str
+    method: str
+    run: int
+    factory: str
+    n_iter: int
+    loop: LoopConfig
+    robustness_samples: int = 100
+    final_robustness_samples: int = 100
+    base_seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.method not in PRESETS:
+            raise ValueError(f"method must be one of {sorted(PRESETS)}, got {self.method!r}")
+        if ":" not in self.factory:
+            raise ValueError(f"factory must read 'module:function', got {self.factory!r}")
+        object.__setattr__(self, "loop", self.loop.replace(seed=self.seed))
+
+    @classmethod
+    def create(cls, problem: str, method: str, run: int, factory: str, n_iter: int, base_seed: int = 0,
+               robustness_samples: int = 100, final_robustness_samples: int = 100, **options: Any) -> "RunSpec":
+        """A spec whose loop is the method's preset with ``options`` (``LoopConfig`` fields) on top."""
+        if method not in PRESETS:
+            raise ValueError(f"method must be one of {sorted(PRESETS)}, got {method!r}")
+        return cls(problem, method, run, factory, n_iter, PRESETS[method].replace(**options),
+                   robustness_samples, final_robustness_samples, base_seed)
+
+    @property
+    def stem(self) -> str:
+        """File name stem of this run, e.g. ``rkhs-ubo-007``."""
+        return f"{self.problem}-{self.method}-{self.run:03d}"
+
+    @property
+    def seed(self) -> int:
+        """Seed of the BO loop: a function of (problem, run, base_seed) only, not of the method."""
+        return derive_seed(self.problem, self.run, self.base_seed)
+
+    @property
+    def evaluations(self) -> int:
+        """Total number of objective evaluations of the run."""
+        return self.loop.n_init + self.n_iter
+
+    def to_dict(self) -> Dict[str, Any]:
+        """JSON form (the run file's first line); :meth:`from_dict` inverts it."""
+        preset = PRESETS[self.method]
+        extra = {f.name: getattr(self.loop, f.name) for f in dataclasses.fields(LoopConfig)
+                 if f.name not in (*_FLAT_OPTIONS, "seed") and getattr(self.loop, f.name) != getattr(preset, f.name)}
+        if "acquisition" in extra and not self.loop.acquisition_is_name:
+            raise ValueError("a run spec needs a registry name as acquisition (it is written to the run file)")
+        loop = self.loop
+        return {
+            "problem": self.problem, "method": self.method, "run": self.run, "factory": self.factory,
+            "n_init": loop.n_init, "n_iter": self.n_iter, "input_noise_std": loop.input_noise_std,
+            "noise": loop.noise, "robustness_samples": self.robustness_samples,
+            "final_robustness_samples": self.final_robustness_samples, "hyperparameters": loop.hyperparameters,
+            "base_seed": self.base_seed, "loop_options": extra,
+        }
+
+    @classmethod
+    def from_dict(cls, data: Dict[str, Any]) -> "RunSpec":
+        """The spec of a run file's first line."""
+        data = dict(data)
+        options = {**{name: data.pop(name) for name in _FLAT_OPTIONS}, **data.pop("loop_options")}
+        return cls.create(**data, **options)
+
+
+@functools.lru_cache(maxsize=None)
+def load_problem(factory: str, name: str) -> Problem:
+    """Build (once per process) the problem ``name`` with ``factory`` (``"module:function"``)."""
+    module_name, function_name = factory.split(":", 1)
+    problem = getattr(importlib.import_module(module_name), function_name)(name)
+    if not isinstance(problem, Problem):
+        raise TypeError(f"{factory}({name!r}) must return a Problem, got {type(problem).__name__}")
+    return problem
+
+
+def make_specs(protocols: Dict[str, Protocol], factory: str, problems: Sequence[str], runs: int,
+               n_init: Optional[int] = None, n_iter: Optional[int] = None, base_seed: int = 0) -> List[RunSpec]:
+    """BO and UBO specs for ``runs`` paired runs of each problem under its protocol.
+
+    Args:
+        protocols: problem name -> protocol (``ubotorch.experiments.protocols``).
+        factory: ``"module:function"`` that builds a problem by name.
+        problems: names in ``protocols``.
+        runs: runs per problem and method.
+        n_init: override of the initial design size (smoke tests only).
+        n_iter: override of the number of BO iterations (smoke tests only).
+        base_seed: draws a different set of runs.
+
+    Returns:
+        Specs ordered run by run, problem by problem, BO before UBO: a reproduction stopped part
+        way has the same number of finished pairs for every problem.
+    """
+    unknown = [name for name in problems if name not in protocols]
+    if unknown:
+        raise ValueError(f"problems must be among {sorted(protocols)}, got {unknown}")
+    specs = []
+    for run in range(runs):
+        for name in problems:
+            protocol = protocols[name]
+            options = dict(protocol.loop)
+            if n_init is not None:
+                options["n_init"] = int(n_init)
+            for method in ("bo", "ubo"):
+                specs.append(RunSpec.create(
+                    name, method, run, factory, int(protocol.n_iter if n_iter is None else n_iter), base_seed,
+                    protocol.robustness_samples, protocol.final_robustness_samples, **options))
+    return specs

@@ -1,0 +1,210 @@
+"""Typed records and the one JSON-lines file format every log and run file uses.
+
+A file is a sequence of JSON objects, one per line, each with a ``type``. Writers append one line
+per record and flush it, so a process killed mid-write tears at most the last line; readers drop
+a torn last line and, when asked to, cut it off the file so that appending continues cleanly.
+
+Records read like the dicts they are written as (``record["y"]``) as well as by attribute.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from pathlib import Path
+from typing import Any, ClassVar, Dict, List, Optional, Union
+
+__all__ = [
+    "DoneRecord",
+    "ErrorRecord",
+    "EvaluationRecord",
+    "JsonLines",
+    "Record",
+    "RobustnessRecord",
+    "SpecRecord",
+    "parse_record",
+]
+
+PathLike = Union[str, os.PathLike]
+
+
+class Record:
+    """Base of the typed records: a dataclass with a class-level ``type`` tag."""
+
+    type: ClassVar[str]
+
+    def __getitem__(self, key: str) -> Any:
+        """Field ``key`` (records read like the JSON dicts they are written as)."""
+        if key == "type":
+            return self.type
+        if key not in self.__dataclass_fields__:
+            raise KeyError(key)
+        return getattr(self, key)
+
+    def __contains__(self, key: object) -> bool:
+        return key == "type" or key in self.__dataclass_fields__
+
+    def keys(self) -> List[str]:
+        """The field names, ``type`` first (as in the JSON line)."""
+        return list(self.to_dict())
+
+    def get(self, key: str, default: Any = None) -> Any:
+        """Field ``key``, or ``default`` when the record has no such field."""
+        try:
+            return self[key]
+        except KeyError:
+            return default
+
+    def to_dict(self) -> Dict[str, Any]:
+        """The JSON object written for this record, ``type`` first."""
+        return {"type": self.type, **{f.name: getattr(self, f.name) for f in dataclasses.fields(self)}}
+
+
+@dataclasses.dataclass
+class EvaluationRecord(Record):
+    """One told evaluation of the BO loop (a line of its log).
+
+    Attributes:
+        index: evaluation index (0-based, failures included).
+        phase: "init" (Latin hypercube), "bo" (acquisition argmax) or "explore" (space-filling
+            point while the data hold no information).
+        x, x_unit: the point in user units and in the unit cube (d lists).
+        y: its value, None for a failure.
+        failed, error: whether the evaluation failed, and why.
+        incumbent: the answer after this evaluation (user units), None before any success.
+        incumbent_uo: the answer's unscented outcome (None before the first fit).
+        best_observed: the best value so far.
+        fit_seconds, acq_seconds: time spent fitting the GP after it and proposing it.
+        lengthscales: m x d lengthscale samples after the fit (None before the first).
+        raw_lengthscales: the chain's exact state (log-lengthscales), to resume bit for bit.
+    """
+
+    type: ClassVar[str] = "evaluation"
+    index: int
+    phase: str
+    x: List[float]
+    x_unit: List[float]
+    y: Optional[float]
+    failed: bool
+    error: Optional[str]
+    incumbent: Optional[List[float]]
+    incumbent_uo: Optional[float]
+    best_observed: Optional[float]
+    fit_seconds: float
+    acq_seconds: float
+    lengthscales: Optional[List[List[float]]]
+    raw_lengthscales: Optional[List[List[float]]]
+
+
+@dataclasses.dataclass
+class SpecRecord(Record):
+    """First line of a run file: the run's protocol (``RunSpec.to_dict()``)."""
+
+    type: ClassVar[str] = "spec"
+    spec: Dict[str, Any]
+
+
+@dataclasses.dataclass
+class RobustnessRecord(Record):
+    """The incumbent's robustness after one BO iteration, on the true objective.
+
+    Attributes:
+        iteration: BO iteration (0: after the initial design).
+        evaluations: evaluations made so far.
+        incumbent: the point measured (user units).
+        samples: Monte Carlo samples.
+        mean, worst, std: the robustness figures (``ubotorch.evaluation.robustness``).
+        seconds: the run's wall time when it was recorded.
+    """
+
+    type: ClassVar[str] = "robustness"
+    iteration: int
+    evaluations: int
+    incumbent: List[float]
+    samples: int
+    mean: float
+    worst: float
+    std: float
+    seconds: float = 0.0
+
+
+@dataclasses.dataclass
+class ErrorRecord(Record):
+    """A failed attempt at a run (the next invocation resumes it)."""
+
+    type: ClassVar[str] = "error"
+    message: str
+    traceback: str
+
+
+@dataclasses.dataclass
+class DoneRecord(Record):
+    """Last line of a finished run file.
+
+    Attributes:
+        evaluations, failed: evaluations made, and how many failed.
+        iterations: BO iterations.
+        seconds: the run's wall time (all invocations).
+        x_best: the final answer (user units).
+        final: the last iteration's robustness ``{"mean", "worst", "std"}``.
+    """
+
+    type: ClassVar[str] = "done"
+    evaluations: int
+    failed: int
+    iterations: int
+    seconds: float
+    x_best: List[float]
+    final: Optional[Dict[str, float]]
+
+
+_TYPES = {cls.type: cls for cls in (EvaluationRecord, SpecRecord, RobustnessRecord, ErrorRecord, DoneRecord)}
+
+
+def parse_record(data: Dict[str, Any]) -> Union[Record, Dict[str, Any]]:
+    """The typed record of a parsed JSON line; a line of another type (the config) stays a dict."""
+    cls = _TYPES.get(data.get("type"))
+    if cls is None:
+        return data
+    return cls(**{k: v for k, v in data.items() if k != "type"})
+
+
+class JsonLines:
+    """A JSON-lines file: append records one flushed line at a time, read them back.
+
+    Args:
+        path: the file (created by the first append).
+    """
+
+    def __init__(self, path: PathLike) -> None:
+        self.path = Path(path)
+
+    def exists(self) -> bool:
+        """Whether the file holds at least one complete line."""
+        return bool(self.read_raw())
+
+    def append(self, record: Union[Record, Dict[str, Any]]) -> None:
+        """Write ``record`` as one line and flush it (a kill can tear only this line)."""
+        data = record.to_dict() if isinstance(record, Record) else record
+        with open(self.path, "a", encoding="utf-8") as handle:
+            handle.write(json.dumps(data) + "\n")
+            handle.flush()
+
+    def read_raw(self, repair: bool = False) -> List[Dict[str, Any]]:
+        """The parsed lines as dicts; a torn last line is ignored (and cut off if ``repair``).
+
+        Args:
+            repair: cut a torn last line off the file, so that appending continues cleanly.
+        """
+        if not self.path.exists():
+            return []
+        data = self.path.read_bytes()
+        complete = data[: data.rfind(b"\n") + 1]
+        if repair and len(complete) != len(data):
+            with open(self.path, "r+b") as handle:
+                handle.truncate(len(complete))
+        return [json.loads(line) for line in complete.decode("utf-8").splitlines() if line.strip()]
+
+    def read(self, repair: bool = False) -> List[Union[Record, Dict[str, Any]]]:
+        """The records, typed (see :func:`parse_record`); ``repair`` as :meth:`read_raw`."""
+        return [parse_record(data) for data in self.read_raw(repair)]

@@ -12,7 +12,7 @@ __version__ = "0.1.0"
 
 _WHERE = {
     "BayesianOptimizer": "loop",
-    "Result": "loop",
+    "Result": "result",
     "LoopConfig": "config",
     "PRESETS": "config",
     "ExpectedImprovement": "acquisition",

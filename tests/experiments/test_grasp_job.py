@@ -236,3 +236,38 @@ def test_expected_under_noise_matches_monte_carlo_at_edges_and_corners():
         assert abs(clamp - expected[row, column]) > 0.03, (row, column)
     assert np.allclose(expected_under_noise(values, 0.0), values)
     assert np.allclose(expected_under_noise(np.ones((5, 7)), 0.2), 1.0)  # probabilities sum to one
+
+
+PLUGIN = '''
+from torch import nn
+from ubotorch.acquisition import Unscented, register_acquisition
+
+
+@register_acquisition("test-plugin-lcb")
+class LowerBound(nn.Module):
+    def __init__(self, model):
+        super().__init__()
+        self.model = model
+
+    def forward(self, X):
+        mean, variance = self.model.posterior(X.squeeze(-2))
+        return (mean - 2.0 * variance.clamp_min(1e-12).sqrt()).mean(0)
+'''
+
+
+def test_plugin_acquisition_runs_from_the_cli(tmp_path):
+    from ubotorch.acquisition import available_acquisitions, unregister_acquisition
+
+    plugin = tmp_path / "my_acquisition.py"
+    plugin.write_text(PLUGIN)
+    out = tmp_path / "plugin-run"
+    args = ["grasp", "--object", "drill", *SMOKE, "--map-resolution", "0", "--plugin", str(plugin),
+            "--acquisition", "test-plugin-lcb", "--out", str(out)]
+    try:
+        assert cli_main(args) == 0
+        assert "test-plugin-lcb" in available_acquisitions()
+    finally:
+        unregister_acquisition("test-plugin-lcb")
+    config = read_jsonl(out / "history.jsonl")[0]
+    assert config["acquisition"] == "test-plugin-lcb" and config["incumbent"] == "unscented"
+    assert json.loads((out / "result.json").read_text())["acquisition"] == "test-plugin-lcb"

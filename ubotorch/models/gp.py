@@ -19,10 +19,10 @@ from typing import Optional, Tuple
 
 import numpy as np
 import torch
-from scipy.linalg import get_lapack_funcs
 from torch import Tensor, nn
 
 from .kernels import Matern52Kernel, StationaryKernel, scaled_sqdist
+from .linalg import _quad_and_half_logdet_lapack, psd_cholesky
 
 __all__ = ["GP", "LOG_LENGTHSCALE_BOUNDS", "psd_cholesky"]
 
@@ -30,81 +30,7 @@ __all__ = ["GP", "LOG_LENGTHSCALE_BOUNDS", "psd_cholesky"]
 #: lengthscales in [1e-3, 1e2], sensible for inputs normalised to the unit cube.
 LOG_LENGTHSCALE_BOUNDS: Tuple[float, float] = (math.log(1e-3), math.log(1e2))
 
-_JITTERS = tuple(10.0**e for e in range(-10, -1))  # 1e-10 .. 1e-2, relative to the diagonal
 _LOG_2PI = math.log(2.0 * math.pi)
-
-
-def psd_cholesky(K: Tensor) -> Tensor:
-    """Lower Cholesky factor of a batch of PSD matrices with escalating jitter.
-
-    Matrices that fail get jitter · mean(diag) added to their diagonal, jitter from
-    1e-10 up to 1e-2; the others are factorised as they are.
-
-    Args:
-        K: `... x n x n` symmetric matrices.
-
-    Returns:
-        `... x n x n` lower-triangular L with L Lᵀ = K (+ jitter where needed).
-
-    Raises:
-        torch.linalg.LinAlgError: when even a relative jitter of 1e-2 fails
-            (e.g. NaN entries).
-    """
-    L, info = torch.linalg.cholesky_ex(K)
-    if not bool((info > 0).any()):
-        return L
-    eye = torch.eye(K.shape[-1], dtype=K.dtype, device=K.device)
-    diag_mean = K.diagonal(dim1=-2, dim2=-1).mean(-1).abs().detach()
-    applied = torch.zeros_like(diag_mean)
-    failed = info > 0
-    for jitter in _JITTERS:
-        # Each matrix keeps the smallest jitter that worked for it; refactorising
-        # the whole batch (rather than mixing in the failed factors) keeps
-        # garbage from failed factorisations out of the autograd graph.
-        applied = torch.where(failed, torch.full_like(applied, jitter), applied)
-        L, info = torch.linalg.cholesky_ex(K + (applied * diag_mean)[..., None, None] * eye)
-        failed = info > 0
-        if not bool(failed.any()):
-            return L
-    raise torch.linalg.LinAlgError(
-        f"Cholesky failed for {int(failed.sum())} of {failed.numel()} matrices of size "
-        f"{K.shape[-1]} even with a relative jitter of {_JITTERS[-1]:g} (NaN or inf entries?)"
-    )
-
-
-def _quad_and_half_logdet_lapack(K: np.ndarray, y: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-    """(yᵀ K⁻¹ y, ½ log det K) for `k x n x n` matrices via LAPACK potrf/trtrs (SciPy).
-
-    Same jitter ladder as :func:`psd_cholesky`, one matrix at a time.
-
-    Args:
-        K: `k x n x n` symmetric positive definite matrices (float32 or float64).
-        y: `n` vector of the same dtype.
-
-    Returns:
-        Two `k` arrays.
-    """
-    potrf, trtrs = get_lapack_funcs(("potrf", "trtrs"), (K,))
-    n = K.shape[-1]
-    quad, half_logdet = np.empty(K.shape[0]), np.empty(K.shape[0])
-    for i, K_i in enumerate(K):
-        # K_i is symmetric, so its transpose is the same matrix in Fortran order (no copy).
-        L, info = potrf(K_i.T, lower=1, clean=0)
-        if info > 0:
-            scale = abs(float(np.trace(K_i))) / n
-            for jitter in _JITTERS:
-                L, info = potrf((K_i + jitter * scale * np.eye(n, dtype=K_i.dtype)).T, lower=1, clean=0)
-                if info == 0:
-                    break
-            else:
-                raise torch.linalg.LinAlgError(
-                    f"Cholesky failed for a matrix of size {n} even with a relative "
-                    f"jitter of {_JITTERS[-1]:g} (NaN or inf entries?)"
-                )
-        v, _ = trtrs(L, y, lower=1)
-        quad[i] = v @ v
-        half_logdet[i] = np.log(np.diagonal(L)).sum()
-    return quad, half_logdet
 
 
 def _check_finite(name: str, value: Tensor) -> None:

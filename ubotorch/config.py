@@ -56,6 +56,20 @@ class LoopConfig:
         beta: UCB exploration weight (for "ucb", "uucb").
         num_restarts: L-BFGS-B starts of the acquisition optimiser.
         raw_samples: Sobol candidates the starts are picked from.
+        sigma_point_boundary: "reset" (a sigma point coordinate leaving the unit cube is reset
+            to the centre's, the robustness protocol's rule) or "none" (the paper's eq. 4 and
+            the authors' ``criteria_uei.cpp``: sigma points may leave the cube).
+        prior_mean: "empirical" (GP prior mean = mean of the observations) or "zero" (the
+            authors' constant mean fixed at 0).
+        lengthscale_prior_loc: mean of the Normal(loc, 10) prior on each log-lengthscale
+            (REFERENCE: the authors' configuration has 1).
+        ei_bias: added to the best observation before the improvement is computed (the
+            authors' biased EI, ``cBEI``); 0 is plain EI.
+        optimizer: "lbfgs" (Sobol starts + batched L-BFGS-B) or "direct" (the authors' DIRECT-L
+            then a local polish).
+
+    The switches after ``raw_samples`` exist for the ablations of FAITHFULNESS.md; their
+    defaults are the settings of the committed reproductions.
     """
 
     acquisition: AcquisitionLike = "uei"
@@ -75,6 +89,11 @@ class LoopConfig:
     beta: float = 2.0
     num_restarts: int = 10
     raw_samples: int = 512
+    sigma_point_boundary: str = "reset"
+    prior_mean: str = "empirical"
+    lengthscale_prior_loc: float = 0.0
+    ei_bias: float = 0.0
+    optimizer: str = "lbfgs"
 
     def __post_init__(self) -> None:
         problems = [f"{name} must be {expected}, got {getattr(self, name)!r}"
@@ -89,7 +108,7 @@ class LoopConfig:
         if problems:
             raise ValueError("; ".join(problems))
         # Store plain Python numbers, so the log and a resumed run see the same values.
-        for name in ("input_noise_std", "noise", "beta"):
+        for name in ("input_noise_std", "noise", "beta", "lengthscale_prior_loc", "ei_bias"):
             object.__setattr__(self, name, float(getattr(self, name)))
         for name in ("seed", "num_samples", "burn_in", "num_restarts", "raw_samples"):
             object.__setattr__(self, name, int(getattr(self, name)))
@@ -118,6 +137,11 @@ class LoopConfig:
             ("beta", lambda v: _finite(v) and v >= 0, "a finite float >= 0"),
             ("num_restarts", lambda v: _whole(v) and v >= 1, "an int >= 1"),
             ("raw_samples", lambda v: _whole(v) and v >= 1, "an int >= 1"),
+            ("sigma_point_boundary", lambda v: v in ("reset", "none"), "'reset' or 'none'"),
+            ("prior_mean", lambda v: v in ("empirical", "zero"), "'empirical' or 'zero'"),
+            ("lengthscale_prior_loc", _finite, "a finite float"),
+            ("ei_bias", lambda v: _finite(v) and v >= 0, "a finite float >= 0"),
+            ("optimizer", lambda v: v in ("lbfgs", "direct"), "'lbfgs' or 'direct'"),
         )
 
     def replace(self, **changes: Any) -> "LoopConfig":
@@ -158,7 +182,13 @@ class LoopConfig:
 
 #: The paper's two contenders: BO = EI with the best observation as the answer; UBO = unscented
 #: EI with the argmax of the unscented outcome over the observed points as the answer.
+#: "paper" and "paper-bo" follow the authors' code as far as it is known (FAITHFULNESS.md): sigma
+#: points may leave the cube, GP prior mean 0, log-lengthscale prior mean 1, DIRECT-L; their RKHS
+#: configuration further reads kappa = 0 and biases EI by 0.01 / sigma_s (``kappa``, ``ei_bias``).
+_AUTHORS = dict(sigma_point_boundary="none", prior_mean="zero", lengthscale_prior_loc=1.0, optimizer="direct")
 PRESETS: Dict[str, LoopConfig] = {
     "bo": LoopConfig(acquisition="ei", incumbent="best"),
     "ubo": LoopConfig(acquisition="uei", incumbent="unscented"),
+    "paper-bo": LoopConfig(acquisition="ei", incumbent="best", **_AUTHORS),
+    "paper": LoopConfig(acquisition="uei", incumbent="unscented", **_AUTHORS),
 }

@@ -22,7 +22,7 @@ from .acquisition import UnscentedOutcome, build_acquisition
 from .config import LoopConfig
 from .design import latin_hypercube, sobol
 from .models import GP, Matern52Kernel, RBFKernel, fit_map, sample_hyperparameters
-from .optim import check_bounds, optimize_acquisition
+from .optim import check_bounds, optimize_acquisition, optimize_acquisition_direct
 from .records import EvaluationRecord, JsonLines
 from .result import Result
 from .seeding import Stream, stream_seed
@@ -70,8 +70,9 @@ class BayesianOptimizer:
         self.dim = self.bounds.shape[1]
         # Sigma points stay in the unit cube, as the evaluation protocol's perturbations do.
         self._unit_box = torch.stack([torch.zeros(self.dim), torch.ones(self.dim)]).double()
+        box = self._unit_box if self.config.sigma_point_boundary == "reset" else None
         self.transform = UnscentedTransform(self.dim, std=self.config.input_noise_std, kappa=self.config.kappa,
-                                            bounds=self._unit_box)
+                                            bounds=box)
         self._init_design = latin_hypercube(self.config.n_init, self.dim,
                                             seed=stream_seed(self.config.seed, 0, Stream.INITIAL_DESIGN))
         self._X: List[Tensor] = []  # unit-cube points that entered the model
@@ -119,11 +120,15 @@ class BayesianOptimizer:
             self._pending_phase = "explore"
             x_unit = self._farthest_candidate(index)
         else:
-            acquisition = build_acquisition(config.acquisition, model=self._current_model(), best_f=max(self._Y),
-                                            transform=self.transform, maximize=True, beta=config.beta)
-            x_unit, _ = optimize_acquisition(acquisition, self._unit_box, num_restarts=config.num_restarts,
-                                             raw_samples=config.raw_samples,
-                                             seed=stream_seed(config.seed, index, Stream.ACQUISITION))
+            acquisition = build_acquisition(config.acquisition, model=self._current_model(),
+                                            best_f=max(self._Y) + config.ei_bias, transform=self.transform,
+                                            maximize=True, beta=config.beta)
+            if config.optimizer == "direct":
+                x_unit, _ = optimize_acquisition_direct(acquisition, self._unit_box)
+            else:
+                x_unit, _ = optimize_acquisition(acquisition, self._unit_box, num_restarts=config.num_restarts,
+                                                 raw_samples=config.raw_samples,
+                                                 seed=stream_seed(config.seed, index, Stream.ACQUISITION))
         self._pending_acq_seconds = time.perf_counter() - start
         return self._to_user(x_unit.detach())
 
@@ -371,7 +376,8 @@ class BayesianOptimizer:
     def _new_model(self, X: Tensor, Y: Tensor) -> GP:
         config = self.config
         return GP(X, Y, noise=config.noise, kernel=_KERNELS[config.kernel](self.dim),
-                  signal_variance=config.signal_variance)
+                  signal_variance=config.signal_variance, prior_mean=config.prior_mean,
+                  lengthscale_prior=(config.lengthscale_prior_loc, 10.0))
 
     def _current_model(self) -> GP:
         if self.model is None or self.model.train_X.shape[0] != len(self._X):

@@ -15,7 +15,7 @@ from torch import Tensor
 
 from .design import sobol
 
-__all__ = ["optimize_acquisition", "check_bounds"]
+__all__ = ["optimize_acquisition", "optimize_acquisition_direct", "check_bounds"]
 
 
 def check_bounds(bounds: Tensor, name: str = "bounds") -> Tensor:
@@ -73,6 +73,65 @@ def optimize_acquisition(
     k = min(int(num_restarts), raw.shape[0])
     starts = raw[finite.topk(k).indices]
 
+    candidates, values = _lbfgsb(acquisition, starts, bounds, max_iter)
+    best = values.argmax()
+    if values[best] < finite.max():  # the line search of a joint problem can leave a start worse
+        index = finite.argmax()
+        return raw[index], finite[index]
+    return candidates[best], values[best]
+
+
+def optimize_acquisition_direct(
+    acquisition: Callable[[Tensor], Tensor],
+    bounds: Tensor,
+    max_evaluations: Optional[int] = None,
+    polish: bool = True,
+) -> Tuple[Tensor, Tensor]:
+    """Maximise ``acquisition`` the authors' way: DIRECT-L globally, then a local polish.
+
+    BayesOpt (REFERENCE section 2) runs DIRECT-L for 90% of 500 d evaluations and polishes the
+    result with derivative-free local searches; here scipy's locally biased DIRECT gets the same
+    budget and L-BFGS-B (autograd gradients) polishes from its point. Deterministic.
+
+    Args:
+        acquisition: ``forward(X: b x 1 x d) -> b``.
+        bounds: 2 x d box.
+        max_evaluations: DIRECT's budget (None: 0.9 * 500 d).
+        polish: refine DIRECT's point with L-BFGS-B.
+
+    Returns:
+        (x: d, value: 0-d tensor) the maximiser and its acquisition value.
+    """
+    from scipy.optimize import direct
+
+    bounds = check_bounds(bounds)
+    dtype, d = bounds.dtype, bounds.shape[1]
+    budget = int(max_evaluations if max_evaluations is not None else 0.9 * 500 * d)
+
+    def negative(x: np.ndarray) -> float:
+        with torch.no_grad():
+            value = acquisition(torch.tensor(x, dtype=dtype).reshape(1, 1, d)).item()
+        return -value if np.isfinite(value) else 1e300
+
+    box = list(zip(bounds[0].tolist(), bounds[1].tolist()))
+    found = direct(negative, box, maxfun=budget, locally_biased=True)
+    start = torch.tensor(found.x, dtype=dtype).reshape(1, d)
+    with torch.no_grad():
+        start_value = acquisition(start.unsqueeze(-2)).reshape(())
+    if not polish:
+        return start[0], start_value
+    candidates, values = _lbfgsb(acquisition, start, bounds, max_iter=200)
+    if not values[0] > start_value:  # keep DIRECT's point unless the polish improves on it
+        return start[0], start_value
+    return candidates[0], values[0]
+
+
+def _lbfgsb(acquisition: Callable[[Tensor], Tensor], starts: Tensor, bounds: Tensor,
+            max_iter: int) -> Tuple[Tensor, Tensor]:
+    """L-BFGS-B from k starts (k x d) together; returns the k end points and their values."""
+    k, d = starts.shape
+    dtype = bounds.dtype
+
     def objective(flat: np.ndarray) -> Tuple[float, np.ndarray]:
         X = torch.tensor(flat, dtype=dtype).reshape(k, 1, d).requires_grad_(True)
         values = acquisition(X)
@@ -82,22 +141,11 @@ def optimize_acquisition(
         loss = total.item()
         return (loss if np.isfinite(loss) else 1e300), grad.reshape(-1).double().numpy()
 
-    box = list(zip(lower.repeat(k).tolist(), bounds[1].repeat(k).tolist()))
-    solution = minimize(
-        objective,
-        starts.reshape(-1).double().numpy(),
-        jac=True,
-        method="L-BFGS-B",
-        bounds=box,
-        options={"maxiter": int(max_iter)},
-    )
+    box = list(zip(bounds[0].repeat(k).tolist(), bounds[1].repeat(k).tolist()))
+    solution = minimize(objective, starts.reshape(-1).double().numpy(), jac=True, method="L-BFGS-B", bounds=box,
+                        options={"maxiter": int(max_iter)})
     candidates = torch.tensor(solution.x, dtype=dtype).reshape(k, d)
     candidates = torch.max(torch.min(candidates, bounds[1]), bounds[0])
     with torch.no_grad():
         values = acquisition(candidates.unsqueeze(-2))
-    values = torch.where(torch.isfinite(values), values, torch.full_like(values, -float("inf")))
-    best = values.argmax()
-    if values[best] < finite.max():  # the line search of a joint problem can leave a start worse
-        index = finite.argmax()
-        return raw[index], finite[index]
-    return candidates[best], values[best]
+    return candidates, torch.where(torch.isfinite(values), values, torch.full_like(values, -float("inf")))

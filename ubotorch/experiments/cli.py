@@ -25,6 +25,8 @@ _COMMANDS = {
                                  {"study": "synthetic"}),
     ("reproduce", "grasp"): ("ubotorch.experiments.reproduce", "reproduce the paper's grasp experiments",
                              {"study": "grasp"}),
+    ("reproduce", "ablation"): ("ubotorch.experiments.reproduce", "ablations of the departures from the paper",
+                                {"study": "ablation"}),
     ("reproduce", "report"): ("ubotorch.experiments.report", "aggregate a results folder: table, figures", {}),
 }
 

@@ -118,7 +118,7 @@ def _table(summary: Dict[str, Any], method: str) -> str:
     chosen, best = summary, summary["best_observed"]
 
     def row(label: str, fn: Callable[[Dict[str, Any]], str]) -> str:
-        return f"{label:<28}{fn(chosen):<34}{fn(best)}"
+        return f"{label:<36}{fn(chosen):<34}{fn(best)}"
 
     def vector(values: Sequence[float], fmt: str) -> str:
         return ", ".join(format(v, fmt) for v in values)
@@ -133,7 +133,7 @@ def _table(summary: Dict[str, Any], method: str) -> str:
         row("observed quality", lambda d: f"{d['quality']:.4f}"),
         row("predicted UO", lambda d: "n/a" if d["predicted_uo"] is None else f"{d['predicted_uo']:.4f}"),
     ]
-    names = {"mean": "mean", "worst": "worst", "std": "std", "q10": "10% quantile", "cvar10": "mean of worst 10%"}
+    names = {"mean": "mean", "worst": "worst", "std": "std", "q10": "10% quantile", "cvar10": "mean of the worst 10%"}
     for key, name in names.items():
         lines.append(row(f"{name} over {samples} grasps", lambda d, k=key: f"{d['robustness'][k]:.4f}"))
     lines.append(row("force closure", lambda d: f"{100 * d['robustness']['force_closure']:.0f}% of {samples}"))

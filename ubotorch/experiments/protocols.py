@@ -24,6 +24,9 @@ class Protocol:
         loop: ``LoopConfig`` options on top of the method's preset (n_init, input noise, ...).
         robustness_samples: Monte Carlo samples of the incumbent's robustness per iteration.
         final_robustness_samples: samples at the last iteration (the table's figures).
+        methods: the presets run on it (``ubotorch.config.PRESETS``), paired by run index.
+        seed_problem: the problem whose seeds its runs share (None: its own name).
+        simulator: ``GraspObjective`` keyword arguments (grasp problems only).
     """
 
     label: str
@@ -31,6 +34,9 @@ class Protocol:
     loop: Dict[str, Any]
     robustness_samples: int
     final_robustness_samples: int
+    methods: Tuple[str, ...] = ("bo", "ubo")
+    seed_problem: Optional[str] = None
+    simulator: Dict[str, Any] = dataclasses.field(default_factory=dict)
 
 
 # A fixed sigma_s matters: with the variance of the observations instead, the GP's prior spread
@@ -74,13 +80,6 @@ class Study:
     figures: Optional[str] = None
 
 
-STUDIES: Dict[str, Study] = {
-    "synthetic": Study("synthetic", SYNTHETIC, "ubotorch.experiments.synthetic:make_problem", "--function", 100,
-                       "out/synthetic", "ubotorch.experiments.synthetic:figures"),
-    "grasp": Study("grasp", GRASP, "ubotorch.experiments.grasp:make_problem", "--objects", 30,
-                   "out/grasp", "ubotorch.experiments.grasp:figures"),
-}
-
 #: The paper's Table 1 (BO, UBO) at the last iteration.
 PAPER_TABLE1: Dict[str, Dict[str, Tuple[float, float]]] = {
     "rkhs": {"mean": (4.863, 4.934), "worst": (2.881, 4.657), "std": (0.554, 0.065)},
@@ -89,4 +88,50 @@ PAPER_TABLE1: Dict[str, Dict[str, Tuple[float, float]]] = {
     "mug": {"mean": (0.119, 0.114), "worst": (0.051, 0.059), "std": (0.029, 0.027)},
     "glass": {"mean": (0.421, 0.452), "worst": (0.080, 0.252), "std": (0.184, 0.087)},
     "drill": {"mean": (0.101, 0.108), "worst": (0.050, 0.068), "std": (0.030, 0.018)},
+}
+
+
+# --- Ablations of FAITHFULNESS.md: each variant is its base problem's protocol with a switch
+# flipped, run with the base's seeds (so run i of a variant pairs with run i of the base).
+_AUTHORS_RKHS = {"kappa": 0.0, "ei_bias": 0.01 / 3.93}  # criteria_uei.cpp reads kappa 0; cBEI bias / sigma_s
+_PAPER_SWITCHES = {"sigma_point_boundary": "none", "prior_mean": "zero", "lengthscale_prior_loc": 1.0,
+                   "optimizer": "direct"}
+#: (base problem, variant) -> (label, loop options, methods, simulator options)
+ABLATION_VARIANTS: Dict[Tuple[str, str], Tuple[str, Dict[str, Any], Tuple[str, ...], Dict[str, Any]]] = {
+    ("rkhs", "ours"): ("RKHS, ours (as reproduced)", {}, ("bo", "ubo"), {}),
+    ("rkhs", "no-reset"): ("RKHS, sigma points may leave the cube", {"sigma_point_boundary": "none"}, ("ubo",), {}),
+    ("rkhs", "zero-mean"): ("RKHS, GP prior mean 0", {"prior_mean": "zero"}, ("bo", "ubo"), {}),
+    ("rkhs", "prior-loc-1"): ("RKHS, log-lengthscale prior mean 1", {"lengthscale_prior_loc": 1.0}, ("bo", "ubo"), {}),
+    ("rkhs", "authors-criterion"): ("RKHS, kappa 0 and EI bias 0.01/sigma_s", _AUTHORS_RKHS, ("bo", "ubo"), {}),
+    ("rkhs", "direct"): ("RKHS, DIRECT-L + polish", {"optimizer": "direct"}, ("bo", "ubo"), {}),
+    ("rkhs", "paper"): ("RKHS, all of the authors' settings", {**_PAPER_SWITCHES, **_AUTHORS_RKHS}, ("bo", "ubo"), {}),
+    ("gmix", "ours"): ("G-Mix, ours (as reproduced)", {}, ("bo", "ubo"), {}),
+    ("gmix", "no-reset"): ("G-Mix, sigma points may leave the cube", {"sigma_point_boundary": "none"}, ("ubo",), {}),
+    ("gmix", "paper"): ("G-Mix, all of the authors' settings", _PAPER_SWITCHES, ("bo", "ubo"), {}),
+    ("bottle", "step-0.01"): ("Bottle, closing step 0.01 rad", {}, ("bo", "ubo"), {"step": 0.01}),
+    ("glass", "step-0.01"): ("Glass, closing step 0.01 rad", {}, ("bo", "ubo"), {"step": 0.01}),
+    # Untuned placements: a seeded draw of (object, facet, thumb), at the object-independent
+    # reach, lateral offset and stand-off of simulators.catalog.Placement().
+    # (random.Random(0): choice of the object, randrange(6) facet, randrange(4) thumb, twice.)
+    ("drill", "untuned-f3t0"): ("Drill, facet 3, thumb 0, untuned", {}, ("bo", "ubo"), {"untuned": (3, 0)}),
+    ("glass", "untuned-f4t3"): ("Glass, facet 4, thumb 3, untuned", {}, ("bo", "ubo"), {"untuned": (4, 3)}),
+}
+
+
+def _ablation(base: str, variant: str) -> Protocol:
+    label, loop, methods, simulator = ABLATION_VARIANTS[base, variant]
+    protocol = SYNTHETIC.get(base) or GRASP[base]
+    return dataclasses.replace(protocol, label=label, loop={**protocol.loop, **loop}, methods=methods,
+                               seed_problem=base, simulator=simulator)
+
+
+ABLATIONS: Dict[str, Protocol] = {f"{base}~{variant}": _ablation(base, variant) for base, variant in ABLATION_VARIANTS}
+
+STUDIES: Dict[str, Study] = {
+    "synthetic": Study("synthetic", SYNTHETIC, "ubotorch.experiments.synthetic:make_problem", "--function", 100,
+                       "out/synthetic", "ubotorch.experiments.synthetic:figures"),
+    "grasp": Study("grasp", GRASP, "ubotorch.experiments.grasp:make_problem", "--objects", 30,
+                   "out/grasp", "ubotorch.experiments.grasp:figures"),
+    "ablation": Study("ablation", ABLATIONS, "ubotorch.experiments.ablation:make_problem", "--problems", 10,
+                      "out/ablations", "ubotorch.experiments.ablation:figures"),
 }

@@ -50,7 +50,7 @@ class _Robustness:
         x = torch.as_tensor(incumbent, dtype=torch.float64)
         u = ((x - self.lower) / self.width).clamp(0.0, 1.0)
         # Seeded by (problem, run, iteration) only: BO and UBO face the same perturbations.
-        seed = derive_seed(spec.problem, spec.run, spec.base_seed, "robustness", iteration)
+        seed = derive_seed(spec.seed_key, spec.run, spec.base_seed, "robustness", iteration)
         figures = robustness(self.objective, u, spec.loop.input_noise_std, num_samples=samples, seed=seed)
         return RobustnessRecord(iteration, evaluations, [float(v) for v in x], samples, seconds=seconds, **figures)
 

@@ -60,6 +60,8 @@ class RunSpec:
         robustness_samples: Monte Carlo samples of the robustness measure at every iteration.
         final_robustness_samples: samples at the last iteration (the table's figures).
         base_seed: offsets every derived seed, to draw a fresh set of runs.
+        seed_problem: the problem name the seeds derive from (None: ``problem``); an ablation
+            variant names its base problem, so its runs pair with the base's run by run.
     """
 
     problem: str
@@ -71,6 +73,7 @@ class RunSpec:
     robustness_samples: int = 100
     final_robustness_samples: int = 100
     base_seed: int = 0
+    seed_problem: Optional[str] = None
 
     def __post_init__(self) -> None:
         if self.method not in PRESETS:
@@ -81,12 +84,13 @@ class RunSpec:
 
     @classmethod
     def create(cls, problem: str, method: str, run: int, factory: str, n_iter: int, base_seed: int = 0,
-               robustness_samples: int = 100, final_robustness_samples: int = 100, **options: Any) -> "RunSpec":
+               robustness_samples: int = 100, final_robustness_samples: int = 100, seed_problem: Optional[str] = None,
+               **options: Any) -> "RunSpec":
         """A spec whose loop is the method's preset with ``options`` (``LoopConfig`` fields) on top."""
         if method not in PRESETS:
             raise ValueError(f"method must be one of {sorted(PRESETS)}, got {method!r}")
         return cls(problem, method, run, factory, n_iter, PRESETS[method].replace(**options),
-                   robustness_samples, final_robustness_samples, base_seed)
+                   robustness_samples, final_robustness_samples, base_seed, seed_problem)
 
     @property
     def stem(self) -> str:
@@ -96,7 +100,12 @@ class RunSpec:
     @property
     def seed(self) -> int:
         """Seed of the BO loop: a function of (problem, run, base_seed) only, not of the method."""
-        return derive_seed(self.problem, self.run, self.base_seed)
+        return derive_seed(self.seed_key, self.run, self.base_seed)
+
+    @property
+    def seed_key(self) -> str:
+        """The problem name every seed of the run derives from."""
+        return self.seed_problem or self.problem
 
     @property
     def evaluations(self) -> int:
@@ -117,6 +126,7 @@ class RunSpec:
             "noise": loop.noise, "robustness_samples": self.robustness_samples,
             "final_robustness_samples": self.final_robustness_samples, "hyperparameters": loop.hyperparameters,
             "base_seed": self.base_seed, "loop_options": extra,
+            **({} if self.seed_problem is None else {"seed_problem": self.seed_problem}),
         }
 
     @classmethod
@@ -151,7 +161,8 @@ def make_specs(protocols: Dict[str, Protocol], factory: str, problems: Sequence[
         base_seed: draws a different set of runs.
 
     Returns:
-        Specs ordered run by run, problem by problem, BO before UBO: a reproduction stopped part
+        Specs ordered run by run, problem by problem, method by method (the protocol's, BO
+        before UBO): a reproduction stopped part
         way has the same number of finished pairs for every problem.
     """
     unknown = [name for name in problems if name not in protocols]
@@ -164,8 +175,9 @@ def make_specs(protocols: Dict[str, Protocol], factory: str, problems: Sequence[
             options = dict(protocol.loop)
             if n_init is not None:
                 options["n_init"] = int(n_init)
-            for method in ("bo", "ubo"):
+            for method in protocol.methods:
                 specs.append(RunSpec.create(
                     name, method, run, factory, int(protocol.n_iter if n_iter is None else n_iter), base_seed,
-                    protocol.robustness_samples, protocol.final_robustness_samples, **options))
+                    protocol.robustness_samples, protocol.final_robustness_samples, protocol.seed_problem,
+                    **options))
     return specs

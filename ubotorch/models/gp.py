@@ -3,7 +3,8 @@
 Conventions (as in BayesOpt, the authors' library):
 
 - outputs are standardised internally, y = (Y − mean(Y)) / std(Y), with std := 1 when
-  n = 1 or Y is constant; the prior mean is 0 on that scale;
+  n = 1 or Y is constant; the prior mean is 0 on that scale (``prior_mean="zero"``: y = Y / std(Y),
+  a prior mean of 0 in the units of Y, as the authors fix it);
 - the prior covariance is s · (C + σ² I): C the unit-variance correlation matrix of
   the kernel, s the fixed ``outputscale`` and σ² the relative nugget ``noise``;
 - log-lengthscales have an independent Normal(loc, scale) prior per dimension.
@@ -83,6 +84,8 @@ class GP(nn.Module):
         signal_variance: optional fixed signal variance in the ORIGINAL units of Y (the
             authors' ``sigma_s``); it overrides ``outputscale`` with s = signal_variance /
             std(Y)^2, so the prior spread no longer follows where the samples happen to lie.
+        prior_mean: "empirical" (the prior mean is mean(Y): y is centred) or "zero" (the
+            authors' constant mean fixed at 0: y = Y / std(Y), not centred).
     """
 
     def __init__(
@@ -94,8 +97,11 @@ class GP(nn.Module):
         outputscale: float = 1.0,
         lengthscale_prior: Optional[Tuple[float, float]] = (0.0, 10.0),
         signal_variance: Optional[float] = None,
+        prior_mean: str = "empirical",
     ):
         super().__init__()
+        if prior_mean not in ("empirical", "zero"):
+            raise ValueError(f"prior_mean must be 'empirical' or 'zero', got {prior_mean!r}")
         train_X, train_Y = _validate_train_data(train_X, train_Y)
         d = train_X.shape[-1]
         if kernel is None:
@@ -120,6 +126,7 @@ class GP(nn.Module):
         self._outputscale = float(outputscale)
         self.signal_variance = None if signal_variance is None else float(signal_variance)
         self.lengthscale_prior = lengthscale_prior
+        self.prior_mean = prior_mean
         self.register_buffer("train_X", train_X)
         self.register_buffer("train_Y", train_Y)
         self._train_cache: Optional[SimpleNamespace] = None
@@ -174,7 +181,7 @@ class GP(nn.Module):
             return c
         with torch.no_grad():
             n = Y.shape[0]
-            mean = Y.mean()
+            mean = Y.mean() if self.prior_mean == "empirical" else torch.zeros((), dtype=Y.dtype, device=Y.device)
             std = Y.std() if n > 1 else torch.ones((), dtype=Y.dtype, device=Y.device)
             if not bool(std >= 1e-12):
                 std = torch.ones_like(std)

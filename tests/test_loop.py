@@ -171,3 +171,22 @@ def test_bad_input_names_the_argument():
         opt.tell(torch.tensor([0.5]), torch.ones(3))
     with pytest.raises(FileNotFoundError, match="log_path"):
         BayesianOptimizer.resume("/nonexistent/log.jsonl")
+
+
+def test_ablation_switches_reach_the_model_and_the_acquisition():
+    seen = {}
+
+    def spy(model, best_f, transform):
+        seen.update(best_f=float(best_f), bounds=transform.bounds, prior_mean=model.prior_mean,
+                    prior=model.lengthscale_prior)
+        return ExpectedImprovement(model, best_f)
+
+    f = RKHS()
+    opt = BayesianOptimizer(f.bounds, acquisition=spy, n_init=3, seed=0, hyperparameters="fixed",
+                            sigma_point_boundary="none", prior_mean="zero", lengthscale_prior_loc=1.0, ei_bias=0.25,
+                            optimizer="direct")
+    result = opt.run(f, 1, progress=False)
+    assert seen["best_f"] == pytest.approx(float(result.Y[:3].max()) + 0.25)
+    assert seen["bounds"] is None and seen["prior_mean"] == "zero" and seen["prior"] == (1.0, 10.0)
+    default = BayesianOptimizer(f.bounds, n_init=3)
+    assert default.transform.bounds is not None  # the committed runs' reset rule stays the default

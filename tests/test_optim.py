@@ -2,7 +2,7 @@ import pytest
 import torch
 from torch import nn
 
-from ubotorch.optim import optimize_acquisition
+from ubotorch.optim import optimize_acquisition, optimize_acquisition_direct
 
 
 class Multimodal(nn.Module):
@@ -35,6 +35,23 @@ def test_finds_dense_grid_optimum():
     assert x.shape == (2,) and value.shape == ()
     assert value.item() >= grid_best.item() - 1e-3
     assert value.item() == pytest.approx(f(x.view(1, 1, 2)).item())
+
+
+def test_direct_finds_dense_grid_optimum_deterministically():
+    # The authors' optimiser (the ablation's "direct" switch): DIRECT-L, then an L-BFGS-B polish.
+    f = Multimodal()
+    bounds = torch.tensor([[-1.0, 0.0], [2.0, 3.0]])
+    g0, g1 = torch.linspace(-1, 2, 1201), torch.linspace(0, 3, 1201)
+    grid = torch.stack(torch.meshgrid(g0, g1, indexing="ij"), -1).reshape(-1, 1, 2)
+    with torch.no_grad():
+        grid_best = f(grid).max()
+    x, value = optimize_acquisition_direct(f, bounds)
+    assert value.item() >= grid_best.item() - 1e-3
+    assert torch.all(x >= bounds[0]) and torch.all(x <= bounds[1])
+    unpolished, raw_value = optimize_acquisition_direct(f, bounds, polish=False)
+    assert value.item() >= raw_value.item()
+    again, _ = optimize_acquisition_direct(f, bounds)
+    assert torch.equal(x, again)
 
 
 def test_bounds_respected_exactly_when_optimum_outside():

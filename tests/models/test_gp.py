@@ -251,3 +251,19 @@ def test_posterior_equals_botorch_single_task_gp(botorch_twin):
                                rtol=1e-8, atol=1e-10)
     np.testing.assert_allclose(var[0].detach().numpy(), (std**2 * posterior.variance.squeeze(-1)).detach().numpy(),
                                rtol=1e-6, atol=1e-10)
+
+
+def test_zero_prior_mean_reverts_to_zero_far_from_the_data():
+    # The authors' constant mean fixed at 0: far from the data the prediction falls back to 0,
+    # with the default (empirical) prior mean to the mean of the observations.
+    X = torch.tensor([[0.1], [0.2], [0.3]], dtype=DT)
+    Y = torch.tensor([5.0, 6.0, 7.0], dtype=DT)
+    far = torch.tensor([[50.0]], dtype=DT)
+    empirical = GP(X, Y, kernel=Matern52Kernel(1))
+    zero = GP(X, Y, kernel=Matern52Kernel(1), prior_mean="zero")
+    assert empirical.posterior(far)[0].item() == pytest.approx(6.0, abs=1e-6)
+    assert zero.posterior(far)[0].item() == pytest.approx(0.0, abs=1e-6)
+    near = torch.tensor([[0.2]], dtype=DT)
+    assert zero.posterior(near)[0].item() == pytest.approx(6.0, abs=1e-3)
+    with pytest.raises(ValueError, match="prior_mean"):
+        GP(X, Y, prior_mean="median")

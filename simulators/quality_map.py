@@ -60,9 +60,6 @@ def quality_map(simulator, resolution: int = 25, path: Optional[os.PathLike] = N
 
 def save_quality_map_png(values: np.ndarray, path: os.PathLike, title: str = "") -> str:
     """Write a heat map of ``values`` (``dy`` rows, ``dx`` columns, both over [0, 1]) as PNG."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
     from matplotlib.figure import Figure  # no pyplot: no global state, no display
 
     values = np.asarray(values, dtype=float)

@@ -110,9 +110,6 @@ def render_grasp(result, path: os.PathLike, simulator=None, width: int = 480, he
     Returns:
         The path written.
     """
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
     import matplotlib.image
 
     if simulator is None:

@@ -37,3 +37,19 @@ def test_render_from_the_result_alone_matches(simulator, tmp_path):
     with_simulator = render_grasp(result, tmp_path / "a.png", simulator=simulator, width=96, height=96)
     alone = render_grasp(result, tmp_path / "b.png", width=96, height=96)
     np.testing.assert_array_equal(matplotlib.image.imread(with_simulator), matplotlib.image.imread(alone))
+
+
+def test_rendering_leaves_the_matplotlib_backend_alone(simulator, tmp_path):
+    # A notebook's inline backend must survive a render (and a saved quality map).
+    import matplotlib
+
+    from simulators.quality_map import save_quality_map_png
+
+    previous = matplotlib.get_backend()
+    matplotlib.use("svg")
+    try:
+        render_grasp(simulator.grasp([0.5, 0.5]), tmp_path / "grasp.png", simulator=simulator, width=64, height=64)
+        save_quality_map_png(np.eye(3), tmp_path / "map.png")
+        assert matplotlib.get_backend() == "svg"
+    finally:
+        matplotlib.use(previous)

@@ -67,9 +67,6 @@ def figure_grasps(out_dir: Union[str, Path], run: Optional[int] = None) -> List[
     Returns:
         The PNGs written, ``out_dir/<object>_grasps.png``, for objects with a finished pair.
     """
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
     import matplotlib.image
     from matplotlib.figure import Figure
 

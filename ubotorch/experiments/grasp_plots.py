@@ -54,9 +54,6 @@ def plot_convergence(history: Sequence[EvaluationRecord], n_init: int, path: os.
 
 def plot_grasp(job, path: os.PathLike) -> None:
     """The chosen grasp rendered, titled with its quality and its robustness under the noise."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
     import matplotlib.image
     from matplotlib.figure import Figure
 

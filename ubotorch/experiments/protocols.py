@@ -110,6 +110,8 @@ ABLATION_VARIANTS: Dict[Tuple[str, str], Tuple[str, Dict[str, Any], Tuple[str, .
     ("gmix", "paper"): ("G-Mix, all of the authors' settings", _PAPER_SWITCHES, ("bo", "ubo"), {}),
     ("bottle", "step-0.01"): ("Bottle, closing step 0.01 rad", {}, ("bo", "ubo"), {"step": 0.01}),
     ("glass", "step-0.01"): ("Glass, closing step 0.01 rad", {}, ("bo", "ubo"), {"step": 0.01}),
+    ("bottle", "zero-mean"): ("Bottle, GP prior mean 0", {"prior_mean": "zero"}, ("bo", "ubo"), {}),
+    ("glass", "zero-mean"): ("Glass, GP prior mean 0", {"prior_mean": "zero"}, ("bo", "ubo"), {}),
     # Untuned placements: a seeded draw of (object, facet, thumb), at the object-independent
     # reach, lateral offset and stand-off of simulators.catalog.Placement().
     # (random.Random(0): choice of the object, randrange(6) facet, randrange(4) thumb, twice.)

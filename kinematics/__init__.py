@@ -1,4 +1,4 @@
-"""Kinematics of the iCub left hand: forward kinematics, power-grasp synergy, grasp poses.
+"""Kinematics of the iCub: left hand FK, power-grasp synergy, grasp poses; the arm and its pose noise.
 
 Names are exported lazily (PEP 562): ``import kinematics`` alone loads neither torch nor trimesh;
 the first use of a name imports the module that defines it.
@@ -7,13 +7,26 @@ the first use of a name imports the module that defines it.
 from importlib import import_module
 
 __all__ = [
+    "ARM_JOINTS",
+    "ArmKinematics",
     "FINGERS",
     "GraspPose",
     "HandKinematics",
+    "JointNoise",
+    "NoiseSpec",
     "PARAM_NAMES",
+    "PalmNoise",
+    "PhysicalInputNoise",
     "PowerGrasp",
     "facet_geometry",
+    "make_noise",
+    "parameter_covariance",
+    "parse_noise",
+    "pose_jacobian",
     "resolve_hand_urdf",
+    "resolve_robot_urdf",
+    "se3_exp",
+    "se3_log",
 ]
 
 _WHERE = {
@@ -24,6 +37,19 @@ _WHERE = {
     "PARAM_NAMES": "pose",
     "facet_geometry": "pose",
     "PowerGrasp": "synergy",
+    "ARM_JOINTS": "arm",
+    "ArmKinematics": "arm",
+    "resolve_robot_urdf": "arm",
+    "JointNoise": "noise",
+    "PalmNoise": "noise",
+    "PhysicalInputNoise": "noise",
+    "make_noise": "noise",
+    "parameter_covariance": "noise",
+    "pose_jacobian": "noise",
+    "NoiseSpec": "noise_spec",
+    "parse_noise": "noise_spec",
+    "se3_exp": "se3",
+    "se3_log": "se3",
 }
 
 

@@ -32,6 +32,10 @@ __all__ = [
     "save_quality_map_png",
     "GraspObjective",
     "GraspSimulationError",
+    "noisy_hand_poses",
+    "physical_grasps",
+    "physical_noise",
+    "sigma_point_hand_poses",
 ]
 
 # ``quality_map`` names both a submodule and its function: bound eagerly (the module is cheap:
@@ -46,6 +50,7 @@ _MODULES = {
     "pybullet_sim": ("Contact", "GraspResult", "PyBulletGraspSimulator"),
     "render": ("render_grasp",),
     "objective": ("GraspObjective", "GraspSimulationError"),
+    "physical": ("noisy_hand_poses", "physical_grasps", "physical_noise", "sigma_point_hand_poses"),
 }
 _WHERE = {name: module for module, names in _MODULES.items() for name in names}
 

@@ -70,6 +70,22 @@ class GraspObjective:
         except p.error as error:
             raise GraspSimulationError(f"grasp at {x.tolist()} failed twice: {error}") from error
 
+    def grasp_at(self, hand_pose, params=None) -> GraspResult:
+        """``simulator.grasp_at`` with the same one retry on a rebuilt client.
+
+        Raises:
+            GraspSimulationError: PyBullet failed twice.
+        """
+        try:
+            return self.simulator.grasp_at(hand_pose, params)
+        except p.error:
+            self.failures += 1
+        try:
+            self.simulator.connect()
+            return self.simulator.grasp_at(hand_pose, params)
+        except p.error as error:
+            raise GraspSimulationError(f"grasp at hand pose {hand_pose!r} failed twice: {error}") from error
+
     def _quality(self, x: torch.Tensor) -> float:
         return float(self.grasp(x).quality)
 

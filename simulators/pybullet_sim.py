@@ -369,6 +369,21 @@ class PyBulletGraspSimulator:
         """
         pose = self.place(params)
         params = torch.as_tensor(params, dtype=torch.float64).reshape(-1).numpy().copy()
+        return self._grasp_placed(params, pose)
+
+    def grasp_at(self, hand_pose, params=None) -> GraspResult:
+        """Simulate one grasp with the open hand's base at ``hand_pose`` (``4 x 4``, object frame).
+
+        For poses the parameters cannot express (a 6-DoF pose error around a 2-D grasp, see
+        ``simulators.physical``); ``params`` (optional) is only recorded in the result.
+        """
+        pose = np.asarray(hand_pose, dtype=np.float64).reshape(4, 4)
+        self._set_hand(pose, self._open)
+        params = np.full(self.dims, np.nan) if params is None else np.asarray(params, dtype=np.float64).reshape(-1)
+        return self._grasp_placed(params.copy(), pose)
+
+    def _grasp_placed(self, params: np.ndarray, pose: np.ndarray) -> GraspResult:
+        """Approach check, closing, contacts and quality of the hand already placed at ``pose``."""
         if self.approach_collides():
             return self._result(params, pose, self._open.copy(), collided=True)
         _, joints = self.close_hand()

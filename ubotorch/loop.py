@@ -42,6 +42,10 @@ class BayesianOptimizer:
         config: the run's :class:`~ubotorch.config.LoopConfig` (e.g. ``PRESETS["ubo"]``); a
             registry name or acquisition class here is taken as ``acquisition``.
         log_path: JSON-lines log; every ``tell`` appends a line (see ``resume``).
+        input_covariance: the input noise in the unit cube instead of the isotropic
+            ``input_noise_std``: a fixed d x d covariance, or a callable ``X: ... x d -> ... x d x d``
+            (each candidate's own covariance, heteroscedastic noise). Not written to the log:
+            pass it to ``resume`` again.
         **options: any ``LoopConfig`` option (acquisition, input_noise_std, incumbent,
             hyperparameters, n_init, seed, ...), applied on top of ``config``.
 
@@ -57,6 +61,7 @@ class BayesianOptimizer:
         config: Union[LoopConfig, str, Callable[..., nn.Module], None] = None,
         *,
         log_path: Optional[Union[str, os.PathLike]] = None,
+        input_covariance: Union[Tensor, Callable[[Tensor], Tensor], None] = None,
         **options: Any,
     ) -> None:
         if config is not None and not isinstance(config, LoopConfig):
@@ -71,8 +76,16 @@ class BayesianOptimizer:
         # Sigma points stay in the unit cube, as the evaluation protocol's perturbations do.
         self._unit_box = torch.stack([torch.zeros(self.dim), torch.ones(self.dim)]).double()
         box = self._unit_box if self.config.sigma_point_boundary == "reset" else None
-        self.transform = UnscentedTransform(self.dim, std=self.config.input_noise_std, kappa=self.config.kappa,
-                                            bounds=box)
+        if input_covariance is None:
+            self.transform = UnscentedTransform(self.dim, std=self.config.input_noise_std, kappa=self.config.kappa,
+                                                bounds=box)
+        elif isinstance(input_covariance, Tensor):
+            self.transform = UnscentedTransform(self.dim, covariance=input_covariance.double(), kappa=self.config.kappa,
+                                                bounds=box)
+        else:
+            self.transform = UnscentedTransform(self.dim, kappa=self.config.kappa, bounds=box,
+                                                covariance_fn=input_covariance)
+        self.input_covariance = input_covariance
         self._init_design = latin_hypercube(self.config.n_init, self.dim,
                                             seed=stream_seed(self.config.seed, 0, Stream.INITIAL_DESIGN))
         self._X: List[Tensor] = []  # unit-cube points that entered the model
@@ -229,7 +242,8 @@ class BayesianOptimizer:
 
     @classmethod
     def resume(
-        cls, log_path: Union[str, os.PathLike], acquisition: Optional[Callable[..., nn.Module]] = None
+        cls, log_path: Union[str, os.PathLike], acquisition: Optional[Callable[..., nn.Module]] = None,
+        input_covariance: Union[Tensor, Callable[[Tensor], Tensor], None] = None,
     ) -> "BayesianOptimizer":
         """Rebuild an optimiser from its JSON-lines log, ready to continue where it stopped.
 
@@ -240,6 +254,7 @@ class BayesianOptimizer:
         Args:
             log_path: the log written by a previous optimiser.
             acquisition: the class or factory, required when the run used one (not a name).
+            input_covariance: the run's ``input_covariance``, if it had one (not in the log).
         """
         log_path = os.fspath(log_path)
         if not os.path.exists(log_path):
@@ -252,7 +267,8 @@ class BayesianOptimizer:
             config = LoopConfig.from_dict(saved, acquisition)
         except ValueError as error:
             raise ValueError(f"{error} (log {log_path!r})") from None
-        optimizer = cls(torch.tensor(entries[0]["bounds"], dtype=torch.float64), config, log_path=log_path)
+        optimizer = cls(torch.tensor(entries[0]["bounds"], dtype=torch.float64), config, log_path=log_path,
+                        input_covariance=input_covariance)
         for record in entries[1:]:
             optimizer._replay(record)
         fitted = [r for r in entries[1:] if r.raw_lengthscales is not None]

@@ -10,6 +10,15 @@ outcome can swap them:
 
 Offsets and weights are buffers, so ``.to(dtype, device)`` moves a rule with its model.
 
+Input-dependent (heteroscedastic) noise: every rule also keeps its standard offsets z_i (those of
+Sigma = I, ``standard_offsets: P x d``), so that a candidate with its own covariance Sigma(x) =
+L(x) L(x)^T gets the points x + L(x) z_i. Give the covariance per call
+(``sigma_points(X, covariance=...)``, ``... x d x d``) or once as ``covariance_fn`` (a callable
+``X: ... x d -> ... x d x d``, e.g. the physical pose noise of a grasp mapped into parameter
+units); every acquisition wrapped in ``Unscented`` and the unscented outcome then use it. With a
+fixed ``std`` or ``covariance`` and no ``covariance_fn`` the points are computed exactly as before
+(same buffers, same arithmetic, the same numbers bit for bit).
+
 With ``bounds`` given, a point coordinate that leaves the box is reset to the input's coordinate,
 the rule the paper's robustness protocol applies to its Monte Carlo samples. Without it, points
 beyond the boundary fall where the GP has no data, and its prior variance there makes boundary
@@ -18,7 +27,7 @@ queries look attractive to an unscented acquisition.
 from __future__ import annotations
 
 import math
-from typing import Optional, Tuple, Union
+from typing import Callable, Optional, Tuple, Union
 
 import torch
 from torch import Tensor, nn
@@ -30,6 +39,7 @@ __all__ = [
     "UnscentedTransform",
     "SphericalCubatureTransform",
     "MonteCarloTransform",
+    "batched_cholesky",
     "noise_cholesky",
 ]
 
@@ -78,21 +88,77 @@ def noise_cholesky(dim: int, std: StdLike = None, covariance: Optional[Tensor] =
     return factor
 
 
-class IntegrationRule(nn.Module):
-    """A fixed weighted point set: E f(x + eps) ~= sum_i w_i f(x + o_i).
+def batched_cholesky(covariance: Tensor, dim: int) -> Tensor:
+    """Lower Cholesky factors of a batch of covariances, Sigma_b = L_b L_b^T.
 
-    Subclasses fill the buffers ``offsets: P x d`` and ``weights: P``.
+    Args:
+        covariance: ... x d x d, each symmetric positive definite.
+        dim: the expected d.
+
+    Returns:
+        ... x d x d lower-triangular factors.
+
+    Raises:
+        ValueError: wrong shape, non-finite entries, an asymmetric or a non-positive-definite
+            matrix (the message gives the first offending batch index).
+    """
+    cov = torch.as_tensor(covariance)
+    cov = cov if cov.is_floating_point() else cov.double()
+    if cov.dim() < 2 or cov.shape[-2:] != (dim, dim):
+        raise ValueError(f"covariance must have shape ... x {dim} x {dim}, got {tuple(cov.shape)}")
+    if not torch.isfinite(cov).all():
+        raise ValueError("covariance must be finite")
+    if not torch.allclose(cov, cov.transpose(-1, -2), atol=1e-12, rtol=1e-9):
+        raise ValueError("covariance must be symmetric")
+    factor, info = torch.linalg.cholesky_ex(cov)
+    if (info != 0).any():
+        first = int(torch.nonzero(info.reshape(-1) != 0)[0])
+        raise ValueError(f"covariance must be positive definite (its Cholesky factorisation failed at flat "
+                         f"batch index {first})")
+    return factor
+
+
+def _fixed_factor(dim: int, std: StdLike, covariance: Optional[Tensor], covariance_fn: Optional[Callable]) -> Tensor:
+    """The rule's fixed factor: ``noise_cholesky``, or I when the covariance comes per input."""
+    if covariance_fn is None:
+        return noise_cholesky(dim, std, covariance)
+    if std is not None or covariance is not None:
+        raise ValueError("give either covariance_fn (per input) or std / covariance (fixed), not both")
+    if not isinstance(dim, int) or dim < 1:
+        raise ValueError(f"dim must be a positive int, got {dim!r}")
+    return torch.eye(dim, dtype=torch.float64)
+
+
+class IntegrationRule(nn.Module):
+    """A weighted point set: E f(x + eps) ~= sum_i w_i f(x + o_i).
+
+    Subclasses fill the buffers ``offsets: P x d`` (o_i = L z_i for the fixed factor L),
+    ``standard_offsets: P x d`` (z_i, the offsets of Sigma = I) and ``weights: P``.
+
+    Args:
+        offsets: P x d offsets of the fixed covariance.
+        weights: P weights.
+        bounds: optional 2 x d box (coordinates leaving it are reset to the input's).
+        standard_offsets: P x d offsets z_i of Sigma = I (default: ``offsets``).
+        covariance_fn: optional callable ``X: ... x d -> ... x d x d``, the covariance of each
+            input; when given, ``sigma_points`` uses x + L(x) z_i instead of the fixed offsets.
     """
 
     offsets: Tensor
     weights: Tensor
+    standard_offsets: Tensor
 
     bounds: Optional[Tensor]
 
-    def __init__(self, offsets: Tensor, weights: Tensor, bounds: Optional[Tensor] = None) -> None:
+    def __init__(self, offsets: Tensor, weights: Tensor, bounds: Optional[Tensor] = None,
+                 standard_offsets: Optional[Tensor] = None, covariance_fn: Optional[Callable] = None) -> None:
         super().__init__()
+        if covariance_fn is not None and not callable(covariance_fn):
+            raise TypeError(f"covariance_fn must be callable, got {type(covariance_fn).__name__}")
         self.register_buffer("offsets", offsets)
         self.register_buffer("weights", weights)
+        self.register_buffer("standard_offsets", offsets.clone() if standard_offsets is None else standard_offsets)
+        self.covariance_fn = covariance_fn
         if bounds is not None:
             bounds = torch.as_tensor(bounds, dtype=offsets.dtype)
             if bounds.shape != (2, offsets.shape[-1]) or not (bounds[0] < bounds[1]).all():
@@ -109,19 +175,34 @@ class IntegrationRule(nn.Module):
         """Number of points P per input."""
         return self.offsets.shape[0]
 
-    def sigma_points(self, X: Tensor) -> Tensor:
+    @property
+    def heteroscedastic(self) -> bool:
+        """Whether the covariance depends on the input (``covariance_fn`` is set)."""
+        return self.covariance_fn is not None
+
+    def sigma_points(self, X: Tensor, covariance: Optional[Tensor] = None) -> Tensor:
         """Points at which to evaluate f.
 
         Args:
             X: ... x d inputs (the means of the input distributions).
+            covariance: optional ... x d x d covariance of each input (broadcast against X's
+                batch shape); default: ``covariance_fn(X)`` if set, else the fixed one.
 
         Returns:
-            ... x P x d points x + o_i (coordinates outside ``bounds`` reset to x's).
+            ... x P x d points x + o_i, or x + L(x) z_i with L(x) L(x)^T = Sigma(x) for a
+            per-input covariance (coordinates outside ``bounds`` reset to x's).
         """
         if X.shape[-1:] != (self.dim,):
             raise ValueError(f"X must have shape ... x {self.dim}, got {tuple(X.shape)}")
+        if covariance is None and self.covariance_fn is not None:
+            covariance = self.covariance_fn(X)
         centre = X.unsqueeze(-2)
-        points = centre + self.offsets.to(X)
+        if covariance is None:
+            points = centre + self.offsets.to(X)
+        else:
+            factor = batched_cholesky(covariance, self.dim).to(X)
+            # (... x d x d) (d x P) -> ... x d x P -> ... x P x d: row i is L(x) z_i.
+            points = centre + (factor @ self.standard_offsets.to(X).transpose(-1, -2)).transpose(-1, -2)
         if self.bounds is None:
             return points
         bounds = self.bounds.to(X)
@@ -147,7 +228,8 @@ class IntegrationRule(nn.Module):
         return mean, variance
 
     def extra_repr(self) -> str:
-        return f"dim={self.dim}, num_points={self.num_points}"
+        hetero = ", heteroscedastic" if self.heteroscedastic else ""
+        return f"dim={self.dim}, num_points={self.num_points}{hetero}"
 
 
 class UnscentedTransform(IntegrationRule):
@@ -164,6 +246,8 @@ class UnscentedTransform(IntegrationRule):
         kappa: spread parameter; ``None`` means 3 - d (matches the Gaussian's fourth moment, the
             authors' default). d + kappa must be > 0; kappa < 0 gives a negative centre weight.
         bounds: optional 2 x d box; point coordinates leaving it are reset to the input's.
+        covariance_fn: per-input covariance ``X: ... x d -> ... x d x d`` instead of ``std`` /
+            ``covariance`` (then ``offsets`` are those of Sigma = I).
     """
 
     def __init__(
@@ -173,16 +257,19 @@ class UnscentedTransform(IntegrationRule):
         covariance: Optional[Tensor] = None,
         kappa: Optional[float] = None,
         bounds: Optional[Tensor] = None,
+        covariance_fn: Optional[Callable] = None,
     ) -> None:
-        factor = noise_cholesky(dim, std, covariance)
+        factor = _fixed_factor(dim, std, covariance, covariance_fn)
         kappa = 3.0 - dim if kappa is None else float(kappa)
         if not math.isfinite(kappa) or dim + kappa <= 0:
             raise ValueError(f"kappa must satisfy d + kappa > 0 (d = {dim}), got kappa = {kappa}")
         spread = math.sqrt(dim + kappa) * factor.transpose(-1, -2)  # row i = column i of sqrt((d+k) Sigma)
         offsets = torch.cat([torch.zeros(1, dim, dtype=factor.dtype), spread, -spread])
+        unit = math.sqrt(dim + kappa) * torch.eye(dim, dtype=factor.dtype)
+        standard = torch.cat([torch.zeros(1, dim, dtype=factor.dtype), unit, -unit])
         side = torch.full((2 * dim,), 1.0 / (2.0 * (dim + kappa)), dtype=factor.dtype)
         weights = torch.cat([torch.tensor([kappa / (dim + kappa)], dtype=factor.dtype), side])
-        super().__init__(offsets, weights, bounds)
+        super().__init__(offsets, weights, bounds, standard, covariance_fn)
         self.kappa = kappa
 
 
@@ -197,16 +284,19 @@ class SphericalCubatureTransform(IntegrationRule):
         std: scalar or d-vector input-noise standard deviation.
         covariance: full d x d input-noise covariance (alternative to ``std``).
         bounds: optional 2 x d box; point coordinates leaving it are reset to the input's.
+        covariance_fn: per-input covariance instead of ``std`` / ``covariance`` (see ``IntegrationRule``).
     """
 
     def __init__(
-        self, dim: int, std: StdLike = None, covariance: Optional[Tensor] = None, bounds: Optional[Tensor] = None
+        self, dim: int, std: StdLike = None, covariance: Optional[Tensor] = None, bounds: Optional[Tensor] = None,
+        covariance_fn: Optional[Callable] = None,
     ) -> None:
-        factor = noise_cholesky(dim, std, covariance)
+        factor = _fixed_factor(dim, std, covariance, covariance_fn)
         spread = math.sqrt(dim) * factor.transpose(-1, -2)
         offsets = torch.cat([spread, -spread])
+        unit = math.sqrt(dim) * torch.eye(dim, dtype=factor.dtype)
         weights = torch.full((2 * dim,), 1.0 / (2 * dim), dtype=factor.dtype)
-        super().__init__(offsets, weights, bounds)
+        super().__init__(offsets, weights, bounds, torch.cat([unit, -unit]), covariance_fn)
 
 
 class MonteCarloTransform(IntegrationRule):
@@ -222,6 +312,7 @@ class MonteCarloTransform(IntegrationRule):
         num_samples: N >= 1.
         seed: seed of the perturbations.
         bounds: optional 2 x d box; point coordinates leaving it are reset to the input's.
+        covariance_fn: per-input covariance instead of ``std`` / ``covariance`` (see ``IntegrationRule``).
     """
 
     def __init__(
@@ -232,12 +323,13 @@ class MonteCarloTransform(IntegrationRule):
         num_samples: int = 128,
         seed: int = 0,
         bounds: Optional[Tensor] = None,
+        covariance_fn: Optional[Callable] = None,
     ) -> None:
         if int(num_samples) < 1:
             raise ValueError(f"num_samples must be >= 1, got {num_samples}")
-        factor = noise_cholesky(dim, std, covariance)
+        factor = _fixed_factor(dim, std, covariance, covariance_fn)
         generator = torch.Generator().manual_seed(int(seed))
         normal = torch.randn(int(num_samples), dim, generator=generator, dtype=torch.float64).to(factor.dtype)
         offsets = normal @ factor.transpose(-1, -2)
         weights = torch.full((int(num_samples),), 1.0 / int(num_samples), dtype=factor.dtype)
-        super().__init__(offsets, weights, bounds)
+        super().__init__(offsets, weights, bounds, normal, covariance_fn)

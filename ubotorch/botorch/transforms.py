@@ -38,6 +38,9 @@ class SigmaPointPerturbation(InputPerturbation):
     ) -> None:
         if not isinstance(rule, IntegrationRule):
             raise TypeError(f"rule must be an IntegrationRule, got {type(rule).__name__}")
+        if getattr(rule, "heteroscedastic", False):
+            raise ValueError("rule has a per-input covariance (covariance_fn): BoTorch's InputPerturbation needs fixed "
+                             "offsets; use ubotorch.acquisition.Unscented for input-dependent noise")
         if indices is not None and len(indices) != rule.dim:
             raise ValueError(f"indices must have rule.dim = {rule.dim} entries, got {indices}")
         bounds = None if rule.bounds is None else rule.bounds.detach().clone()

@@ -27,6 +27,8 @@ _COMMANDS = {
                              {"study": "grasp"}),
     ("reproduce", "ablation"): ("ubotorch.experiments.reproduce", "ablations of the departures from the paper",
                                 {"study": "ablation"}),
+    ("reproduce", "physical"): ("ubotorch.experiments.reproduce", "UBO under the robot's physical pose noise (issue 11)",
+                                {"study": "physical"}),
     ("reproduce", "report"): ("ubotorch.experiments.report", "aggregate a results folder: table, figures", {}),
 }
 

@@ -32,6 +32,13 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     add("--iters", type=int, default=_DEFAULTS.iters, help=f"BO iterations after them (default: {_DEFAULTS.iters})")
     add("--input-noise", type=float, default=_DEFAULTS.input_noise,
         help=f"sigma_x of the pose error, normalised units (default: {_DEFAULTS.input_noise:g})")
+    add("--noise", default=None, metavar="MODEL",
+        help="physical pose noise instead of --input-noise: joints:0.5deg (encoder noise on the 10 torso and "
+             "arm joints, or 10 comma-separated values) or palm:2mm,1deg (palm-frame noise); the robustness "
+             "check then applies it in all six degrees of freedom")
+    add("--noise-covariance", default=_DEFAULTS.noise_covariance, metavar="centre|per-point",
+        help="with --noise: the covariance at the facet centre for every candidate, or each candidate's own "
+             "(arm IK per grasp) (default: centre)")
     add("--metric", choices=("simox", "ferrari-canny"), default=_DEFAULTS.metric, help="grasp quality")
     add("--acquisition", default=None, metavar="NAME",
         help="a registered acquisition instead of the method's (EI for bo, UEI for ubo)")
@@ -110,7 +117,8 @@ def main(args: argparse.Namespace) -> int:
     print(f"\n{options.label}: {summary['evaluations']} grasps{failures}, {job.seconds:.0f} s\n")
     print(_table(summary, options.method))
     maps = ", quality_map.png" if job.landscape is not None else ""
-    print(f"\nwritten to {options.out_dir}/: result.json, history.jsonl, job.json, convergence.png, grasp.png{maps}")
+    print(f"\nwritten to {options.out_dir}/: result.json, history.jsonl, job.json, convergence.png, grasp.png, "
+          f"sigma_points.png{maps}")
     return 0
 
 
@@ -137,6 +145,8 @@ def _table(summary: Dict[str, Any], method: str) -> str:
     for key, name in names.items():
         lines.append(row(f"{name} over {samples} grasps", lambda d, k=key: f"{d['robustness'][k]:.4f}"))
     lines.append(row("force closure", lambda d: f"{100 * d['robustness']['force_closure']:.0f}% of {samples}"))
-    lines.append(f"(robustness: the same {samples} pose errors, sigma_x = {summary['job']['input_noise']:g}, "
-                 "for both grasps)")
+    noise = summary["noise"]
+    errors = (f"sigma_x = {summary['job']['input_noise']:g}" if noise["model"] == "isotropic"
+              else f"{noise['spec']} in all six degrees of freedom")
+    lines.append(f"(robustness: the same {samples} pose errors, {errors}, for both grasps)")
     return "\n".join(lines)

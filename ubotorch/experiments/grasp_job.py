@@ -68,7 +68,8 @@ class GraspSummary:
 
 @dataclasses.dataclass
 class GraspJobResult:
-    """What one job found (see the module docstring)."""
+    """What one job found (see the module docstring); ``physical`` is the physical noise model
+    (``kinematics.noise.PhysicalInputNoise``) of a ``--noise`` job, else None."""
 
     options: GraspJobOptions
     run: Result
@@ -78,6 +79,7 @@ class GraspJobResult:
     landscape: Optional[Landscape]
     resumed_from: int
     seconds: float
+    physical: Optional[Any] = None
 
 
 def build_objective(options: GraspJobOptions):
@@ -88,21 +90,48 @@ def build_objective(options: GraspJobOptions):
                           metric=options.metric)
 
 
-def _optimizer(options: GraspJobOptions, log: Path) -> BayesianOptimizer:
+def physical_model(options: GraspJobOptions, objective):
+    """The ``--noise`` model of the job's simulator (None without ``--noise``)."""
+    if options.noise is None:
+        return None
+    from simulators.physical import physical_noise
+
+    return physical_noise(objective.simulator, options.noise, per_point=options.noise_covariance == "per-point")
+
+
+def _loop_covariance(physical):
+    """What the loop's unscented transform uses: None (isotropic), the centre's d x d, or the model."""
+    if physical is None:
+        return None
+    return physical if physical.per_point else physical.centre_covariance
+
+
+def _optimizer(options: GraspJobOptions, log: Path, physical=None) -> BayesianOptimizer:
+    covariance = _loop_covariance(physical)
     if log.exists():
-        return BayesianOptimizer.resume(log)
+        return BayesianOptimizer.resume(log, input_covariance=covariance)
     config = PRESETS[options.method].replace(
         **{**GRASP_LOOP, "n_init": options.init, "input_noise_std": options.input_noise, "seed": options.seed})
     if options.acquisition is not None:
         config = config.replace(acquisition=options.acquisition)
     bounds = torch.stack([torch.zeros(options.dims), torch.ones(options.dims)]).double()
-    return BayesianOptimizer(bounds, config, log_path=log)
+    return BayesianOptimizer(bounds, config, log_path=log, input_covariance=covariance)
 
 
 def _summary(objective, x: List[float], quality: float, uo: Optional[float], options: GraspJobOptions,
-             tick: Callable[[], None]) -> GraspSummary:
-    """Re-grasp ``x`` under the noise; both grasps meet the same pose errors (one seed)."""
+             tick: Callable[[], None], physical=None) -> GraspSummary:
+    """Re-grasp ``x`` under the noise; both grasps meet the same pose errors (one seed).
+
+    With a physical noise model the errors are 6-DoF palm perturbations (``physical_robustness``).
+    """
     seed = derive_seed("grasp-job", options.seed, "robustness")
+    pose = objective.simulator.hand_pose(x)
+    if physical is not None:
+        from .physical import physical_robustness
+
+        figures = physical_robustness(objective, torch.tensor(x, dtype=torch.float64), physical,
+                                      options.robustness_samples, seed, float(GRASP_LOOP["on_failure"]), tick)
+        return GraspSummary([float(v) for v in x], float(quality), uo, figures, np.asarray(pose).tolist())
     values, closed, failed = [], [], 0
     for sample in perturb(torch.tensor(x, dtype=torch.float64), options.input_noise, options.robustness_samples, seed):
         try:
@@ -116,7 +145,6 @@ def _summary(objective, x: List[float], quality: float, uo: Optional[float], opt
         tick()
     figures = {**robustness_profile(torch.tensor(values)), "force_closure": float(np.mean(closed)),
                "samples": options.robustness_samples, "failed": failed}
-    pose = objective.simulator.hand_pose(x)
     return GraspSummary([float(v) for v in x], float(quality), uo, figures, np.asarray(pose).tolist())
 
 
@@ -125,7 +153,8 @@ def run_grasp_job(options: GraspJobOptions, objective, progress: Progress = _no_
     started, out = time.perf_counter(), options.out_dir
     out.mkdir(parents=True, exist_ok=True)
     (out / "job.json").write_text(json.dumps(options.job(), indent=2) + "\n")
-    optimizer = _optimizer(options, out / "history.jsonl")
+    physical = physical_model(options, objective)
+    optimizer = _optimizer(options, out / "history.jsonl", physical)
     resumed_from = optimizer.num_evaluations
     tick = progress(f"{options.label} {options.method}: grasps", options.init + options.iters)
     for _ in range(min(resumed_from, options.init + options.iters)):
@@ -136,13 +165,13 @@ def run_grasp_job(options: GraspJobOptions, objective, progress: Progress = _no_
     outcomes = run.unscented_outcomes
     tick = progress(f"robustness: 2 x {options.robustness_samples} noisy grasps", 2 * options.robustness_samples)
     picked = [_summary(objective, run.X[i].tolist(), float(run.Y[i]), None if outcomes is None else float(outcomes[i]),
-                       options, tick) for i in (run.incumbent_index, run.best_index)]
+                       options, tick, physical) for i in (run.incumbent_index, run.best_index)]
     landscape = None
     if options.dims == 2 and options.map_resolution > 0:
         tick = progress("quality map", options.map_resolution ** 2)
         landscape = grasp_landscape(objective, options.map_resolution, options.input_noise, tick=tick)
     return GraspJobResult(options, run, picked[0], picked[1], objective, landscape, resumed_from,
-                          time.perf_counter() - started)
+                          time.perf_counter() - started, physical)
 
 
 def write_outputs(job: GraspJobResult, progress: Progress = _no_progress) -> Dict[str, Any]:
@@ -150,11 +179,13 @@ def write_outputs(job: GraspJobResult, progress: Progress = _no_progress) -> Dic
     from . import grasp_plots
 
     options, out, run = job.options, job.options.out_dir, job.run
-    tick = progress("pictures", 3 if job.landscape is not None else 2)
+    tick = progress("pictures", 4 if job.landscape is not None else 3)
     title = grasp_plots.title(job)
     grasp_plots.plot_convergence(run.history, options.init, out / "convergence.png", title)
     tick()
     grasp_plots.plot_grasp(job, out / "grasp.png")
+    tick()
+    grasp_plots.plot_sigma_points(job, out / "sigma_points.png")
     tick()
     if job.landscape is not None:
         points = {"best observation": job.best.x, "incumbent": job.chosen.x}
@@ -185,4 +216,49 @@ def _result_json(job: GraspJobResult) -> Dict[str, Any]:
             "x": landscape.robust_optimum, "expected_quality": landscape.robust_optimum_value,
             "resolution": landscape.resolution, "failed_cells": landscape.failures},
         "hand_pose_frame": "4 x 4 hand base pose in the object's mesh frame (m)",
+        "noise": noise_record(job),
     }
+
+
+def noise_record(job: GraspJobResult) -> Dict[str, Any]:
+    """The noise model and the covariance the loop used (``result.json``'s ``noise``).
+
+    Isotropic: ``sigma_x`` and ``sigma_x² I``. Physical: the model, the arm (robot, nominal
+    posture), the palm covariance at the facet centre (mm², mm·deg, deg²) and the parameter
+    covariance there (what the loop's unscented transform used for every candidate, or at the
+    centre when it used each candidate's own), and the same at the chosen grasp.
+    """
+    options = job.options
+    if job.physical is None:
+        sigma = options.input_noise
+        return {"model": "isotropic", "input_noise_std": sigma,
+                "parameter_covariance": (sigma ** 2 * np.eye(options.dims)).tolist(),
+                "robustness_noise": "isotropic sigma_x on the parameters"}
+    from kinematics.arm import NOMINAL_POSTURE_DEG
+    from kinematics.noise_spec import parse_noise
+
+    model = job.physical
+    scale = np.array([1e3] * 3 + [180.0 / np.pi] * 3)
+    centre, chosen = model.centre.reshape(1, -1), torch.tensor([job.chosen.x], dtype=torch.float64)
+    with torch.no_grad():
+        palm = model.palm_covariance(centre)[0].numpy() * np.outer(scale, scale)
+        at_chosen = model.palm_covariance(chosen)[0].numpy() * np.outer(scale, scale)
+        chosen_cov = model._covariance(chosen)[0].numpy()
+    record = {**parse_noise(options.noise).to_dict(), "covariance_used": options.noise_covariance,
+              "palm_frame": "l_hand_dh_frame = the hand model's palm frame: x to the fingers, palm along -z",
+              "palm_covariance_units": "mm^2, mm*deg, deg^2 for (x, y, z, rx, ry, rz)",
+              "palm_covariance_at_centre": palm.tolist(),
+              "palm_std_at_centre": np.sqrt(np.diag(palm)).tolist(),
+              "parameter_covariance": model.centre_covariance.numpy().tolist(),
+              "parameter_std": np.sqrt(np.diag(model.centre_covariance.numpy())).tolist(),
+              "palm_covariance_at_chosen": at_chosen.tolist(),
+              "parameter_covariance_at_chosen": chosen_cov.tolist(),
+              "rotation_length_m": model.length,
+              "robustness_noise": "physical, all six degrees of freedom (exact FK of the sampled joints)"
+              if model.arm is not None else "physical, all six degrees of freedom (palm twists)"}
+    if model.arm is not None:
+        joints, residual = model.configuration(chosen)
+        record.update(robot=model.arm.model, nominal_posture_deg=list(NOMINAL_POSTURE_DEG),
+                      chosen_posture_deg=np.degrees(joints[0].numpy()).tolist(),
+                      chosen_ik_residual=float(residual[0]))
+    return record

@@ -12,14 +12,17 @@ import os
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple
 
+from kinematics.noise_spec import parse_noise
 from simulators.catalog import OBJECT_NAMES
 
 from .protocols import GRASP
 
-__all__ = ["JOB_KEYS", "GraspJobOptions"]
+__all__ = ["JOB_KEYS", "NOISE_COVARIANCES", "GraspJobOptions"]
 
 # Options that define a run: a resumed run must use the same ones (--iters may grow).
-JOB_KEYS = ("object", "method", "dims", "facet", "thumb", "init", "input_noise", "metric", "seed")
+JOB_KEYS = ("object", "method", "dims", "facet", "thumb", "init", "input_noise", "metric", "seed", "noise")
+#: How the loop uses a physical ``--noise``: its covariance at the facet centre, or per grasp.
+NOISE_COVARIANCES = ("centre", "per-point")
 _DEFAULT = GRASP[OBJECT_NAMES[0]]
 
 
@@ -33,7 +36,11 @@ class GraspJobOptions:
         dims: pose parameters optimised, 2..6 (dx dy [dz rx ry rz]).
         facet, thumb: OBB facet 0..5 and thumb direction 0..3 (None: the object's default).
         init, iters: initial Latin-hypercube grasps and BO iterations after them.
-        input_noise: sigma_x of the pose error, normalised units.
+        input_noise: sigma_x of the pose error, normalised units (used when ``noise`` is None).
+        noise: a physical pose-noise model, ``joints:0.5deg`` or ``palm:2mm,1deg``
+            (``kinematics.noise_spec``); None: the isotropic ``input_noise``, as in the paper.
+        noise_covariance: with ``noise``, "centre" (the covariance at the facet centre for every
+            candidate) or "per-point" (each candidate's own, from the arm's IK).
         metric: "simox" or "ferrari-canny".
         seed: seed of the run.
         out: output folder (None: ``out/grasp-<object>-<method>``).
@@ -62,6 +69,8 @@ class GraspJobOptions:
     acquisition: Optional[str] = None
     plugins: Tuple[str, ...] = ()
     quiet: bool = False
+    noise: Optional[str] = None
+    noise_covariance: str = NOISE_COVARIANCES[0]
 
     @property
     def label(self) -> str:
@@ -77,6 +86,8 @@ class GraspJobOptions:
         """The options that define the run (``job.json``; a resume must match them)."""
         data = {key: getattr(self, key) for key in JOB_KEYS}
         data["object"] = self.object if self.object in OBJECT_NAMES else os.path.abspath(self.object)
+        if self.noise is not None:
+            data["noise_covariance"] = self.noise_covariance
         return data
 
     def problems(self) -> List[str]:
@@ -91,6 +102,9 @@ class GraspJobOptions:
             ("--iters", None if self.iters >= 0 else "must be >= 0"),
             ("--input-noise", None if math.isfinite(self.input_noise) and self.input_noise >= 0
              else "must be a finite number >= 0"),
+            ("--noise", self._noise_problem()),
+            ("--noise-covariance", None if self.noise_covariance in NOISE_COVARIANCES
+             else f"must be one of {', '.join(NOISE_COVARIANCES)}"),
             ("--metric", None if self.metric in ("simox", "ferrari-canny") else "must be 'simox' or 'ferrari-canny'"),
             ("--robustness-samples", None if self.robustness_samples >= 2 else "must be >= 2"),
             ("--map-resolution", None if self.map_resolution >= 0 else "must be >= 0"),
@@ -103,6 +117,15 @@ class GraspJobOptions:
     def _given(self, flag: str) -> Any:
         name = flag[2:].replace("-", "_")
         return self.out_dir if name == "out" else (self.plugins if name == "plugin" else getattr(self, name))
+
+    def _noise_problem(self) -> Optional[str]:
+        if self.noise is None:
+            return None
+        try:
+            parse_noise(self.noise)
+        except ValueError as error:
+            return str(error)
+        return None
 
     def _object_problem(self) -> Optional[str]:
         if self.object in OBJECT_NAMES:
@@ -130,8 +153,8 @@ class GraspJobOptions:
             except ValueError:
                 return f"holds an unreadable {job_path}"
             job = self.job()
-            changed = [f"--{k.replace('_', '-')} {previous.get(k)!r} -> {job[k]!r}" for k in JOB_KEYS
-                       if previous.get(k) != job[k]]
+            changed = [f"--{k.replace('_', '-')} {previous.get(k)!r} -> {job.get(k)!r}"
+                       for k in (*JOB_KEYS, "noise_covariance") if previous.get(k) != job.get(k)]
             if changed:
                 return f"holds a run with other options, which --resume cannot change: {', '.join(changed)}"
         return None

@@ -12,14 +12,15 @@ from ubotorch.records import EvaluationRecord
 
 from .landscape import Landscape
 
-__all__ = ["plot_convergence", "plot_grasp", "plot_quality_map", "title"]
+__all__ = ["plot_convergence", "plot_grasp", "plot_quality_map", "plot_sigma_points", "sigma_hand_poses", "title"]
 
 
 def title(job) -> str:
     """``object, METHOD, facet f, thumb t, sigma_x`` for the job's figures."""
     simulator = job.objective.simulator
+    noise = f"σx = {job.options.input_noise:g}" if job.options.noise is None else f"noise {job.options.noise}"
     return (f"{job.options.label}, {job.options.method.upper()}, facet {simulator.facet}, thumb {simulator.thumb}, "
-            f"σx = {job.options.input_noise:g}")
+            f"{noise}")
 
 
 def plot_convergence(history: Sequence[EvaluationRecord], n_init: int, path: os.PathLike, title: str) -> None:
@@ -125,3 +126,72 @@ def plot_quality_map(landscape: Landscape, history: Sequence[EvaluationRecord], 
     figure.colorbar(image, ax=axes, label="grasp quality", shrink=0.9)
     figure.suptitle(title + "  (circles: 2σx)", fontsize=10)
     figure.savefig(path, dpi=110)
+
+
+def sigma_hand_poses(job) -> np.ndarray:
+    """Hand base poses (``P x 4 x 4``, object frame) of the chosen grasp's sigma points, centre first.
+
+    Isotropic noise: the 2d + 1 unscented points of the parameters (sigma_x, reset into the cube)
+    through the pose map. Physical noise: the 2·6 + 1 unscented palm perturbations
+    ``exp((±√(6+κ) L e_i)^)`` of the palm covariance at the grasp, applied in all six degrees of
+    freedom (``simulators.physical.sigma_point_hand_poses``).
+    """
+    import torch
+
+    from ubotorch.unscented import UnscentedTransform
+
+    simulator, x = job.objective.simulator, torch.tensor(job.chosen.x, dtype=torch.float64)
+    if job.physical is not None:
+        from simulators.physical import sigma_point_hand_poses
+
+        return sigma_point_hand_poses(simulator, job.physical, x)
+    dims = len(job.chosen.x)
+    box = torch.stack([torch.zeros(dims), torch.ones(dims)]).double()
+    rule = UnscentedTransform(dims, std=job.options.input_noise, bounds=box)
+    return simulator.pose(rule.sigma_points(x)).numpy()
+
+
+def plot_sigma_points(job, path: os.PathLike) -> None:
+    """The sigma-point hands of the chosen grasp on the object: 3-D view and the facet seen from the hand.
+
+    Each hand is drawn as sticks from the palm centre to the four open fingertips (FK of the open
+    hand), the centre point in black; the right panel gives the palm centres and fingertips in
+    the facet's coordinates, in mm from the nominal grasp's palm centre, depth as colour.
+    """
+    import torch
+    from matplotlib.figure import Figure
+
+    simulator = job.objective.simulator
+    poses = sigma_hand_poses(job)
+    hand = simulator.hand
+    tips = torch.stack([f[0, :3, 3] for f in hand.fingertip_frames(simulator.synergy.preset.reshape(1, -1)).values()])
+    local = torch.cat([hand.palm_frame[:3, 3].reshape(1, 3), tips]).numpy()  # palm centre, 4 tips (base frame)
+    points = np.einsum("pij,kj->pki", poses[:, :3, :3], local) + poses[:, None, :3, 3]  # P x 5 x 3
+    facet = simulator.obb.facet(simulator.facet)
+    axes_uvn = np.stack([facet.u_axis, facet.v_axis, facet.normal])
+    uvn = (points - points[0, 0]) @ axes_uvn.T * 1000.0  # mm, from the nominal palm centre
+    figure = Figure(figsize=(11, 5), layout="constrained")
+    ax3 = figure.add_subplot(1, 2, 1, projection="3d")
+    mesh = simulator.mesh
+    ax3.plot_trisurf(*mesh.vertices.T, triangles=mesh.faces, color="0.8", alpha=0.35, linewidth=0)
+    colours = ["k"] + [f"C{i % 10}" for i in range(len(poses) - 1)]
+    for k, (hand_points, colour) in enumerate(zip(points, colours)):
+        for tip in hand_points[1:]:
+            ax3.plot(*np.stack([hand_points[0], tip]).T, color=colour, lw=2.2 if k == 0 else 0.8)
+        ax3.scatter(*hand_points[0], color=colour, s=18 if k == 0 else 6)
+    ax3.set_box_aspect(np.ptp(np.concatenate([mesh.vertices, points.reshape(-1, 3)]), axis=0))
+    ax3.set_title(f"{len(poses)} sigma-point hands (palm centre -> open fingertips) on the object", fontsize=9)
+    ax = figure.add_subplot(1, 2, 2)
+    image = None
+    for j, marker in enumerate(("o", "^", "s", "D", "v")):
+        image = ax.scatter(uvn[:, j, 0], uvn[:, j, 1], c=uvn[:, j, 2], marker=marker, cmap="coolwarm", s=28,
+                           edgecolors="k", linewidths=0.3, label="palm centre" if j == 0 else f"fingertip {j}")
+    ax.plot(uvn[0, :, 0], uvn[0, :, 1], "k+", ms=12, label="nominal grasp")
+    ax.set_aspect("equal")
+    ax.set_xlabel("along the facet's u axis (mm)")
+    ax.set_ylabel("along the facet's v axis (mm)")
+    ax.legend(fontsize=7, loc="best")
+    figure.colorbar(image, ax=ax, label="along the facet normal (mm, + away from the object)")
+    ax.set_title("the same points on the facet, relative to the nominal palm centre", fontsize=9)
+    figure.suptitle(title(job), fontsize=10)
+    figure.savefig(path, dpi=100)

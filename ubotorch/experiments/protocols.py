@@ -11,7 +11,8 @@ from typing import Any, Dict, Optional, Tuple
 
 from simulators.catalog import OBJECT_NAMES
 
-__all__ = ["GRASP", "GRASP_OBJECTS", "PAPER_TABLE1", "Protocol", "STUDIES", "SYNTHETIC", "Study"]
+__all__ = ["GRASP", "GRASP_OBJECTS", "PAPER_TABLE1", "PHYSICAL", "PHYSICAL_NOISE", "Protocol", "STUDIES", "SYNTHETIC",
+           "Study"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -127,6 +128,23 @@ def _ablation(base: str, variant: str) -> Protocol:
 
 ABLATIONS: Dict[str, Protocol] = {f"{base}~{variant}": _ablation(base, variant) for base, variant in ABLATION_VARIANTS}
 
+# --- Physical pose noise (issue 11): per object, BO and UBO with the paper's isotropic sigma_x and
+# UBO with the arm's encoder noise mapped into the grasp parameters (fixed at the facet centre; and
+# per grasp, "physical-pp"), all on the object's seeds and all measured under the same physical
+# 6-DoF noise. simulator: the noise model and which covariance the loop uses (None: isotropic).
+#: The encoder noise of the study: 0.5 degrees on every torso and arm joint.
+PHYSICAL_NOISE = "joints:0.5deg"
+_PHYSICAL_VARIANTS = {
+    "isotropic": ("UBO/BO with sigma_x = 0.03", ("bo", "ubo"), None),
+    "physical": ("UBO with the physical covariance", ("ubo",), "centre"),
+    "physical-pp": ("UBO with the per-grasp physical covariance", ("ubo",), "per-point"),
+}
+PHYSICAL: Dict[str, Protocol] = {
+    f"{name}~{variant}": dataclasses.replace(
+        GRASP[name], label=f"{name.capitalize()}, {label}", methods=methods, seed_problem=name,
+        simulator={"noise": PHYSICAL_NOISE, "covariance": covariance})
+    for name in GRASP_OBJECTS for variant, (label, methods, covariance) in _PHYSICAL_VARIANTS.items()}
+
 STUDIES: Dict[str, Study] = {
     "synthetic": Study("synthetic", SYNTHETIC, "ubotorch.experiments.synthetic:make_problem", "--function", 100,
                        "out/synthetic", "ubotorch.experiments.synthetic:figures"),
@@ -134,4 +152,6 @@ STUDIES: Dict[str, Study] = {
                    "out/grasp", "ubotorch.experiments.grasp:figures"),
     "ablation": Study("ablation", ABLATIONS, "ubotorch.experiments.ablation:make_problem", "--problems", 10,
                       "out/ablations", "ubotorch.experiments.ablation:figures"),
+    "physical": Study("physical", PHYSICAL, "ubotorch.experiments.physical:make_problem", "--problems", 20,
+                      "out/grasp_physical", "ubotorch.experiments.physical:figures"),
 }

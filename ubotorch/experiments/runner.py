@@ -43,6 +43,7 @@ class _Robustness:
         true_objective = problem.true_objective or problem.objective
         # evaluation.robustness perturbs in [0, 1]^d; map the samples back to user units.
         self.objective = lambda u: true_objective((self.lower + u * self.width).to(bounds.dtype))
+        self.custom = problem.robustness
 
     def __call__(self, iteration: int, evaluations: int, incumbent: Sequence[float], seconds: float) -> RobustnessRecord:
         spec = self.spec
@@ -51,7 +52,11 @@ class _Robustness:
         u = ((x - self.lower) / self.width).clamp(0.0, 1.0)
         # Seeded by (problem, run, iteration) only: BO and UBO face the same perturbations.
         seed = derive_seed(spec.seed_key, spec.run, spec.base_seed, "robustness", iteration)
-        figures = robustness(self.objective, u, spec.loop.input_noise_std, num_samples=samples, seed=seed)
+        if self.custom is not None:
+            figures = {key: float(value) for key, value in self.custom(u, samples, seed).items()
+                       if key in ("mean", "worst", "std")}
+        else:
+            figures = robustness(self.objective, u, spec.loop.input_noise_std, num_samples=samples, seed=seed)
         return RobustnessRecord(iteration, evaluations, [float(v) for v in x], samples, seconds=seconds, **figures)
 
 
@@ -59,9 +64,9 @@ def _make_optimizer(spec: RunSpec, problem: Problem, log):
     from ubotorch.loop import BayesianOptimizer  # the loop imports the whole model stack
 
     if log.exists():
-        return BayesianOptimizer.resume(log.path)
+        return BayesianOptimizer.resume(log.path, input_covariance=problem.input_covariance)
     log.path.unlink(missing_ok=True)  # an empty log from a run killed before its first tell
-    return BayesianOptimizer(problem.bounds, spec.loop, log_path=log.path)
+    return BayesianOptimizer(problem.bounds, spec.loop, log_path=log.path, input_covariance=problem.input_covariance)
 
 
 def run_one(spec: RunSpec, out_dir: Union[str, Path], progress: Optional[Callable[[int], None]] = None) -> Dict[str, Any]:

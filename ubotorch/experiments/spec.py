@@ -36,6 +36,10 @@ class Problem:
         true_objective: what robustness is measured on (the noise-free function of a benchmark,
             a failure-tolerant simulator); defaults to ``objective``.
         label: display name for tables and figures; defaults to ``name``.
+        input_covariance: the loop's input noise instead of the isotropic ``input_noise_std``
+            (``BayesianOptimizer``'s ``input_covariance``: d x d, or a callable per point).
+        robustness: ``(u: d in [0, 1]^d, num_samples, seed) -> {"mean", "worst", "std", ...}``
+            replacing the normalised-units measure (e.g. the physical 6-DoF pose noise).
     """
 
     name: str
@@ -43,6 +47,8 @@ class Problem:
     objective: Callable[[Tensor], Any]
     true_objective: Optional[Callable[[Tensor], Any]] = None
     label: Optional[str] = None
+    input_covariance: Optional[Any] = None
+    robustness: Optional[Callable[[Tensor, int, int], Dict[str, Any]]] = None
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,0 +1,135 @@
+"""Grasps under the robot's physical pose noise: the robustness summary and the study's problems.
+
+``ubotorch reproduce physical`` (``protocols.PHYSICAL``) runs, per object, on the same seeds:
+BO and UBO with the paper's isotropic sigma_x (problem ``<object>~isotropic``) and UBO whose
+unscented transform uses the covariance of the arm's encoder noise mapped into the grasp
+parameters (``<object>~physical``, ``kinematics.noise``). Every incumbent is measured the same way
+for all three: re-simulated under the physical noise in all six degrees of freedom
+(``simulators.physical``), the pose errors shared by the runs of one index.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any, Dict, List, Union
+
+import numpy as np
+import torch
+
+from ubotorch.evaluation import FailureTolerant, robustness_profile
+
+from .protocols import GRASP_OBJECTS, PHYSICAL
+from .report import paired_tests
+from .runs import FIGURES, finished_runs
+from .spec import Problem
+
+__all__ = ["compare_arms", "figures", "make_problem", "physical_robustness"]
+
+#: The study's arms: (problem variant, method), the reference last.
+ARMS = (("physical", "ubo"), ("physical-pp", "ubo"), ("isotropic", "bo"), ("isotropic", "ubo"))
+_REFERENCE = ("isotropic", "ubo")
+
+
+def physical_robustness(objective: Any, x, model, num_samples: int = 100, seed: int = 0, on_failure: float = 0.0,
+                        tick=None) -> Dict[str, Any]:
+    """Mean / worst / std (and q10, cvar10) of grasp ``x`` under the physical 6-DoF pose noise.
+
+    Args:
+        objective: a ``GraspObjective`` (or its simulator).
+        x: grasp parameters (d,) in [0, 1]^d.
+        model: ``simulators.physical.physical_noise`` of the objective's simulator.
+        num_samples: noisy grasps N.
+        seed: seed of the pose errors.
+        on_failure: the quality a failed simulation scores.
+        tick: called after each grasp.
+
+    Returns:
+        ``ubotorch.evaluation.robustness_profile`` of the N qualities plus ``force_closure``
+        (share of the N grasps in force closure), ``samples`` and ``failed``.
+    """
+    from simulators.physical import physical_grasps
+
+    grasps = physical_grasps(objective, x, model, num_samples, seed, on_failure, tick)
+    return {**robustness_profile(torch.tensor(grasps["values"], dtype=torch.float64)),
+            "force_closure": float(np.mean(grasps["force_closure"])), "samples": int(num_samples),
+            "failed": grasps["failed"]}
+
+
+def make_problem(name: str) -> Problem:
+    """The problem ``<object>~isotropic|physical|physical-pp`` of ``protocols.PHYSICAL``."""
+    from simulators import GraspObjective
+    from simulators.physical import physical_noise
+
+    if name not in PHYSICAL:
+        raise ValueError(f"problem must be one of {sorted(PHYSICAL)}, got {name!r}")
+    protocol = PHYSICAL[name]
+    base, options = name.split("~")[0], protocol.simulator
+    dims = int(options.get("dims", 2))  # a variant may search (dx, dy, dz, ...) too
+    objective = GraspObjective(base, dims=dims)
+    covariance = options["covariance"]
+    model = physical_noise(objective.simulator, options["noise"], per_point=covariance == "per-point")
+    on_failure = float(protocol.loop["on_failure"])
+    loop_covariance = {None: None, "centre": model.centre_covariance, "per-point": model}[covariance]
+
+    def measure(u, num_samples: int, seed: int) -> Dict[str, Any]:
+        return physical_robustness(objective, u, model, num_samples, seed, on_failure)
+
+    bounds = torch.stack([torch.zeros(dims), torch.ones(dims)]).double()
+    return Problem(name=name, bounds=bounds, objective=objective, label=protocol.label,
+                   true_objective=FailureTolerant(objective, on_failure), input_covariance=loop_covariance,
+                   robustness=measure)
+
+
+def compare_arms(out_dir: Union[str, Path]) -> Dict[str, Any]:
+    """Per object and arm: the last iteration's figures (under the physical noise), mean over the
+    runs every arm finished, and the Wilcoxon p of each arm against UBO with the isotropic sigma."""
+    runs = finished_runs(out_dir)
+    report: Dict[str, Any] = {}
+    for name in GRASP_OBJECTS:
+        arms = {(variant, method): runs.get(f"{name}~{variant}", {}).get(method, {}) for variant, method in ARMS}
+        arms = {arm: found for arm, found in arms.items() if found}
+        if _REFERENCE not in arms:
+            continue
+        common = sorted(set.intersection(*(set(found) for found in arms.values())))
+        last = {arm: {i: int(found[i].iterations[-1]) for i in common} for arm, found in arms.items()}
+        common = [i for i in common if len({last[arm][i] for arm in arms}) == 1]
+        if not common:
+            continue
+        entry: Dict[str, Any] = {"pairs": len(common)}
+        for arm, found in arms.items():
+            values = {f: [found[i].at(f, last[arm][i]) for i in common] for f in FIGURES}
+            reference = {f: [arms[_REFERENCE][i].at(f, last[_REFERENCE][i]) for i in common] for f in FIGURES}
+            entry["~".join(arm)] = {f: {"mean": float(np.mean(values[f])),
+                                        "p_vs_isotropic_ubo": None if arm == _REFERENCE
+                                        else _finite(paired_tests(reference[f], values[f])["wilcoxon"])}
+                                    for f in FIGURES}
+        report[name] = entry
+    return report
+
+
+def _finite(value: float):
+    return value if math.isfinite(value) else None
+
+
+def figures(out_dir: Union[str, Path], args: argparse.Namespace) -> List[Path]:
+    """Write ``physical.md`` and ``physical.json`` (every arm against UBO with sigma_x) into ``out_dir``."""
+    out_dir = Path(out_dir)
+    report = compare_arms(out_dir)
+    (out_dir / "physical.json").write_text(json.dumps(report, indent=2) + "\n")
+    lines = ["| object | arm | runs | mean (p) | worst (p) | std (p) |", "|---|---|---|---|---|---|"]
+    for name, entry in report.items():
+        for arm, figures_ in entry.items():
+            if arm == "pairs":
+                continue
+            cells = [f"{v['mean']:.4g}" + ("" if v["p_vs_isotropic_ubo"] is None
+                                           else f" ({v['p_vs_isotropic_ubo']:.2g})")
+                     for v in (figures_[f] for f in FIGURES)]
+            lines.append(f"| {name} | {arm} | {entry['pairs']} | " + " | ".join(cells) + " |")
+    lines += ["", "Last iteration's robustness of the final answer under the physical 6-DoF pose noise "
+              f"({PHYSICAL[GRASP_OBJECTS[0] + '~physical'].simulator['noise']}), mean over the runs every arm "
+              "finished (paired by run index: same initial design, same pose errors); p: two-sided Wilcoxon "
+              "signed-rank test against isotropic~ubo (UBO with the paper's sigma_x = 0.03)."]
+    (out_dir / "physical.md").write_text("\n".join(lines) + "\n")
+    return [out_dir / "physical.md"]

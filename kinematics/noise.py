@@ -231,7 +231,7 @@ class PhysicalInputNoise(nn.Module):
         else:
             self.register_buffer("root_object", torch.eye(4, dtype=torch.float64))
         with torch.no_grad():
-            self.register_buffer("centre_covariance", self._covariance(self.centre.reshape(1, -1))[0])
+            self.register_buffer("centre_covariance", self.covariance_at(self.centre.reshape(1, -1))[0])
 
     def object_palm(self, x: torch.Tensor) -> torch.Tensor:
         """Palm frames in the object frame, ``B x 4 x 4``: ``T_obj_grasp(x) · Trans(−c)``."""
@@ -249,7 +249,8 @@ class PhysicalInputNoise(nn.Module):
         joints, _ = self.configuration(x)
         return self.noise.palm_covariance(joints)
 
-    def _covariance(self, x: torch.Tensor) -> torch.Tensor:
+    def covariance_at(self, x: torch.Tensor) -> torch.Tensor:
+        """``Σ_x`` at each grasp's own configuration (``B x d -> B x d x d``), whatever ``per_point``."""
         return parameter_covariance(self.pose, x, self.palm_covariance(x), self.length)
 
     def forward(self, X: torch.Tensor) -> torch.Tensor:
@@ -259,7 +260,7 @@ class PhysicalInputNoise(nn.Module):
             return self.centre_covariance.to(X).expand(*shape, self.pose.dims, self.pose.dims)
         with torch.no_grad():
             flat = X.detach().reshape(-1, self.pose.dims).double().clamp(0.0, 1.0)
-            cov = self._covariance(flat)
+            cov = self.covariance_at(flat)
         return cov.reshape(*shape, self.pose.dims, self.pose.dims).to(X)
 
     def perturbations(self, x: torch.Tensor, num_samples: int, seed: int = 0) -> torch.Tensor:

@@ -243,7 +243,7 @@ def noise_record(job: GraspJobResult) -> Dict[str, Any]:
     with torch.no_grad():
         palm = model.palm_covariance(centre)[0].numpy() * np.outer(scale, scale)
         at_chosen = model.palm_covariance(chosen)[0].numpy() * np.outer(scale, scale)
-        chosen_cov = model._covariance(chosen)[0].numpy()
+        chosen_cov = model.covariance_at(chosen)[0].numpy()
     record = {**parse_noise(options.noise).to_dict(), "covariance_used": options.noise_covariance,
               "palm_frame": "l_hand_dh_frame = the hand model's palm frame: x to the fingers, palm along -z",
               "palm_covariance_units": "mm^2, mm*deg, deg^2 for (x, y, z, rx, ry, rz)",

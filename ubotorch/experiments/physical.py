@@ -66,8 +66,8 @@ def make_problem(name: str) -> Problem:
         raise ValueError(f"problem must be one of {sorted(PHYSICAL)}, got {name!r}")
     protocol = PHYSICAL[name]
     base, options = name.split("~")[0], protocol.simulator
-    dims = int(options.get("dims", 2))  # a variant may search (dx, dy, dz, ...) too
-    objective = GraspObjective(base, dims=dims)
+    dims = int(options.get("dims", 2))  # a variant may search (dx, dy, dz, ...) too, or stand off farther
+    objective = GraspObjective(base, dims=dims, **({"standoff": options["standoff"]} if "standoff" in options else {}))
     covariance = options["covariance"]
     model = physical_noise(objective.simulator, options["noise"], per_point=covariance == "per-point")
     on_failure = float(protocol.loop["on_failure"])

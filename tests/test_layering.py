@@ -1,7 +1,7 @@
 """The layers import one way (ARCHITECTURE.md), and no module of the project imports itself back.
 
-tests, benchmarks -> ubotorch.experiments -> simulators -> kinematics; the ubotorch core imports
-none of them, and ``import ubotorch`` loads neither PyBullet nor trimesh.
+tests, benchmarks, ubotorch.benchmarks -> ubotorch.experiments -> simulators -> kinematics; the
+ubotorch core imports none of them, and ``import ubotorch`` loads neither PyBullet nor trimesh.
 """
 import ast
 import subprocess
@@ -54,6 +54,8 @@ def graph():
 
 
 def _layer(module: str) -> str:
+    if module.startswith("ubotorch.benchmarks"):
+        return "benchmarks"
     if module.startswith("ubotorch.experiments"):
         return "experiments"
     return module.split(".")[0]
@@ -65,6 +67,7 @@ def test_layers_import_one_way(graph):
         "kinematics": {"kinematics"},
         "simulators": {"simulators", "kinematics"},
         "experiments": {"experiments", "ubotorch", "simulators", "kinematics"},
+        "benchmarks": {"benchmarks", "experiments", "ubotorch", "simulators", "kinematics"},
     }
     wrong = [(m, t) for m, targets in graph.items() for t in targets if _layer(t) not in allowed[_layer(m)]]
     assert not wrong, f"imports against the layers: {wrong}"

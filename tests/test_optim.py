@@ -82,3 +82,21 @@ def test_seeded_and_reproducible():
 def test_bad_bounds(bounds, match):
     with pytest.raises(ValueError, match=f"bounds.*{match}|{match}"):
         optimize_acquisition(Multimodal(), bounds)
+
+
+@pytest.mark.parametrize("raw_samples", [512, 100])
+def test_raw_samples_in_chunks_equal_one_call_bit_for_bit(raw_samples):
+    # The raw candidates go to the acquisition 64 at a time; the values must be those of one call.
+    from ubotorch import GP, UnscentedExpectedImprovement, UnscentedTransform, sobol
+    from ubotorch.optim import _evaluate_in_chunks
+
+    X = sobol(37, 2, seed=1)
+    gp = GP(X, torch.sin(6 * X).sum(-1))
+    gp.kernel.lengthscale = torch.linspace(0.1, 0.5, 10)[:, None].expand(-1, 2)  # m = 10 samples
+    box = torch.tensor([[0.0, 0.0], [1.0, 1.0]])
+    acquisition = UnscentedExpectedImprovement(gp, 0.5, UnscentedTransform(2, std=0.05, bounds=box))
+    raw = sobol(raw_samples, 2, seed=2)
+    with torch.no_grad():
+        assert torch.equal(_evaluate_in_chunks(acquisition, raw), acquisition(raw.unsqueeze(-2)))
+    with pytest.raises(ValueError, match="must map b x 1 x d to b"):
+        _evaluate_in_chunks(lambda X: X.sum(-1), raw)

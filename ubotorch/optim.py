@@ -42,7 +42,7 @@ def optimize_acquisition(
 ) -> Tuple[Tensor, Tensor]:
     """Maximise ``acquisition`` over the box ``bounds``.
 
-    Steps: evaluate ``raw_samples`` scrambled-Sobol points in one batched call, start from the
+    Steps: evaluate ``raw_samples`` scrambled-Sobol points (batched calls of 64), start from the
     ``num_restarts`` best, run L-BFGS-B on all starts together with autograd gradients, and return
     the best point found (never worse than the best raw sample). Bounds hold exactly.
 
@@ -65,10 +65,7 @@ def optimize_acquisition(
     d = bounds.shape[1]
 
     raw = lower + width * sobol(int(raw_samples), d, seed=seed, dtype=dtype)
-    with torch.no_grad():
-        raw_values = acquisition(raw.unsqueeze(-2))
-    if raw_values.shape != (raw.shape[0],):
-        raise ValueError(f"acquisition must map b x 1 x d to b, got output shape {tuple(raw_values.shape)}")
+    raw_values = _evaluate_in_chunks(acquisition, raw)
     finite = torch.where(torch.isfinite(raw_values), raw_values, torch.full_like(raw_values, -float("inf")))
     k = min(int(num_restarts), raw.shape[0])
     starts = raw[finite.topk(k).indices]
@@ -79,6 +76,30 @@ def optimize_acquisition(
         index = finite.argmax()
         return raw[index], finite[index]
     return candidates[best], values[best]
+
+
+#: Raw candidates per acquisition call. With m hyperparameter samples a GP acquisition builds
+#: m x (chunk * P) x n intermediates; 64 candidates keep them in cache (all 512 at once ran 2.5x
+#: slower with m = 10, n = 100). A multiple of 64, so every full chunk is split into vector blocks
+#: and a scalar tail exactly as the whole batch was: the values are the same bit for bit.
+_RAW_CHUNK = 64
+
+
+def _evaluate_in_chunks(acquisition: Callable[[Tensor], Tensor], raw: Tensor) -> Tensor:
+    """acquisition at the b x d candidates ``raw``, ``_RAW_CHUNK`` per call, without autograd; returns b.
+
+    Candidates are independent under the ``b x 1 x d -> b`` convention, so the chunks' values are
+    the values of one call over all of them.
+    """
+    values = []
+    with torch.no_grad():
+        for chunk in raw.split(_RAW_CHUNK):
+            value = acquisition(chunk.unsqueeze(-2))
+            if value.shape != (chunk.shape[0],):
+                raise ValueError(f"acquisition must map b x 1 x d to b, got output shape {tuple(value.shape)} "
+                                 f"for b = {chunk.shape[0]}")
+            values.append(value)
+    return values[0] if len(values) == 1 else torch.cat(values)
 
 
 def optimize_acquisition_direct(

@@ -251,3 +251,13 @@ def test_posterior_equals_botorch_single_task_gp(botorch_twin):
                                rtol=1e-8, atol=1e-10)
     np.testing.assert_allclose(var[0].detach().numpy(), (std**2 * posterior.variance.squeeze(-1)).detach().numpy(),
                                rtol=1e-6, atol=1e-10)
+
+
+@pytest.mark.parametrize("signal_variance", [None, 0.5])
+def test_log_posterior_rows_is_log_posterior_of_bit_for_bit(signal_variance):
+    # The slice sampler's list path must not change a single chain: same floats as the tensor path.
+    g = torch.Generator().manual_seed(4)
+    X = torch.rand(23, 3, generator=g)
+    gp = GP(X, torch.sin(5 * X).sum(-1), signal_variance=signal_variance)
+    theta = torch.randn(5, 3, generator=g)
+    assert gp.log_posterior_rows()(theta.tolist()) == gp.log_posterior_of(theta).tolist()

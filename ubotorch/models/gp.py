@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from types import SimpleNamespace
-from typing import Optional, Tuple
+from typing import Callable, List, Optional, Tuple
 
 import numpy as np
 import torch
@@ -352,16 +352,40 @@ class GP(nn.Module):
             torch.is_grad_enabled() and log_lengthscale.requires_grad
         )
 
+    def log_posterior_rows(self) -> Callable[[List[List[float]]], List[float]]:
+        """:meth:`log_posterior_of` for the slice sampler: rows of floats in, floats out.
+
+        The data (squared distances, standardised y, output scale) are bound once, in float64;
+        each call runs the same NumPy/LAPACK arithmetic as ``log_posterior_of`` on a CPU
+        float64 tensor without autograd (the same values bit for bit), minus the tensor round
+        trips and cache checks that cost as much as the algebra at these sizes.
+
+        Returns:
+            A function `k` rows of d log-lengthscales -> `k` log posteriors (valid until the
+            data or the model's settings change).
+        """
+        sqdist, y = self._data_in(torch.float64)
+        sqdist, y, n = sqdist.numpy(), y.numpy(), y.shape[0]
+        outputscale = self.outputscale
+
+        def log_posterior(rows: List[List[float]]) -> List[float]:
+            theta = np.array(rows, dtype=np.float64)
+            quad, half_logdet = self._lml_terms_numpy(theta, sqdist, y)
+            return (self._lml_from_terms(quad, half_logdet, n, outputscale) + self.log_prior_of(theta)).tolist()
+
+        return log_posterior
+
     def _lml_numpy(self, log_lengthscale: Tensor) -> np.ndarray:
         """`k` log marginal likelihoods through NumPy/LAPACK (no autograd)."""
         sqdist, y = self._data_in(log_lengthscale.dtype)
         quad, half_logdet = self._lml_terms_numpy(log_lengthscale.detach().numpy(), sqdist.numpy(), y.numpy())
         return self._lml_from_terms(quad, half_logdet, y.shape[0])
 
-    def _lml_from_terms(self, quad, half_logdet, n: int):
+    def _lml_from_terms(self, quad, half_logdet, n: int, outputscale: Optional[float] = None):
         """−½ (yᵀC̃⁻¹y / s + log det C̃ + n log s + n log 2π), C̃ = C + σ² I (arrays or tensors)."""
-        logdet = 2.0 * half_logdet + n * math.log(self.outputscale)
-        return -0.5 * (quad / self.outputscale + logdet + n * _LOG_2PI)
+        s = self.outputscale if outputscale is None else outputscale
+        logdet = 2.0 * half_logdet + n * math.log(s)
+        return -0.5 * (quad / s + logdet + n * _LOG_2PI)
 
     def log_marginal_likelihood(self) -> Tensor:
         """`m` log marginal likelihoods of the current lengthscale samples."""

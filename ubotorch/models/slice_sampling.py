@@ -3,8 +3,9 @@
 Coordinate-wise univariate slice sampling with stepping out and shrinkage; the
 interval widths are tuned during burn-in and then frozen. The scalar bookkeeping
 is plain Python; the log density is called on small batches (the two interval
-ends of a stepping-out round together) and, for the GP, without autograd through
-its NumPy/LAPACK path, which is what keeps one BO iteration's 110 sweeps cheap.
+ends of a stepping-out round together) and, for the GP, on plain lists through
+its NumPy/LAPACK path (no tensor per call), which keeps one BO iteration's 110
+sweeps cheap.
 """
 
 from __future__ import annotations
@@ -73,6 +74,31 @@ def slice_sample(
         `num_samples x d` samples (dtype and device of x0); the last row is the
         chain's final state, from which a later call can continue.
     """
+    def log_prob_rows(rows: List[List[float]]) -> List[float]:
+        # One tensor construction from Python lists: the cheapest way per call.
+        return log_prob(torch.tensor(rows, dtype=x0.dtype, device=x0.device)).tolist()
+
+    return _slice_sample(log_prob_rows, x0, num_samples, burn_in, step_size, generator, max_steps_out, thin,
+                         bounds, tune)
+
+
+def _slice_sample(
+    log_prob_rows: Callable[[List[List[float]]], List[float]],
+    x0: Tensor,
+    num_samples: int,
+    burn_in: int,
+    step_size: Union[float, Sequence[float]],
+    generator: Optional[torch.Generator],
+    max_steps_out: int,
+    thin: int,
+    bounds: Optional[Tuple[float, float]],
+    tune: bool,
+) -> Tensor:
+    """:func:`slice_sample` with the log density on rows of Python floats (`k` lists of d -> `k` floats).
+
+    The chain's bookkeeping is plain Python, so a density that takes lists directly (the GP's
+    NumPy path) saves a tensor round trip per evaluation; the chain is the same either way.
+    """
     if not isinstance(x0, Tensor) or x0.dim() != 1 or not x0.is_floating_point():
         raise ValueError(f"x0 must be a 1-D floating tensor of shape d, got {x0!r}")
     for name, value, least in (("num_samples", num_samples, 1), ("burn_in", burn_in, 0),
@@ -94,14 +120,12 @@ def slice_sample(
         """log_prob at copies of the current point with coordinate i set to each value."""
         inside = [v for v in values if lower <= v <= upper]
         if inside:
-            # One tensor construction from Python lists: the cheapest way per call.
-            rows = [point[:i] + [v] + point[i + 1:] for v in inside]
-            out = iter(log_prob(torch.tensor(rows, dtype=x.dtype, device=x.device)).tolist())
+            out = iter(log_prob_rows([point[:i] + [v] + point[i + 1:] for v in inside]))
         return [next(out) if lower <= v <= upper else -math.inf for v in values]
 
     if not all(lower <= v <= upper for v in point):
         raise ValueError(f"x0 = {point} lies outside bounds {bounds}")
-    logp = float(log_prob(x.unsqueeze(0))[0])
+    logp = float(log_prob_rows([list(point)])[0])
     if not math.isfinite(logp):
         raise ValueError(f"log_prob(x0) must be finite, got {logp} at x0 = {point}")
 
@@ -194,9 +218,8 @@ def sample_hyperparameters(
     generator = None if seed is None else torch.Generator().manual_seed(int(seed))
     with torch.no_grad():
         x0 = gp.kernel.raw_lengthscale[-1].detach().to(torch.float64).clamp(lo, hi)
-        log_theta = slice_sample(
-            gp.log_posterior_of, x0, num_samples, burn_in=burn_in, generator=generator,
-            thin=thin, bounds=(lo, hi),
-        )
+        # The GP's NumPy/LAPACK density on lists (same values as gp.log_posterior_of, no tensors).
+        log_theta = _slice_sample(gp.log_posterior_rows(), x0, num_samples, burn_in, 1.0, generator, 10, thin,
+                                  (lo, hi), True)
         gp.kernel.lengthscale = log_theta.exp()
     return gp.kernel.lengthscale.detach()

@@ -17,7 +17,7 @@ def main(argv: Optional[List[str]] = None) -> int:
                                                  "grasps per second, the reproductions' wall time")
     size = parser.add_mutually_exclusive_group()
     size.add_argument("--quick", action="store_const", dest="size", const="quick",
-                      help="d in {2, 6} at n = 100, 3 repeats (a few minutes; the default)")
+                      help="d in {2, 6} at n = 100, 5 repeats (a few minutes; the default)")
     size.add_argument("--full", action="store_const", dest="size", const="full",
                       help="d in {1, 2, 6} x n in {20, 100, 300}, 5 repeats (tens of minutes)")
     size.add_argument("--tiny", action="store_const", dest="size", const="tiny",

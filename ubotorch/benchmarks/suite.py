@@ -49,7 +49,7 @@ SIZES: Dict[str, Size] = {
     "tiny": Size("tiny", ((2, 8), (6, 8)), 8, 1,
                  IterationSettings(num_restarts=2, raw_samples=32, mc_samples=16, num_samples=2, burn_in=3),
                  (2,), (1, 16), 8, 1, 3),
-    "quick": Size("quick", ((2, 100), (6, 100)), 100, 3, IterationSettings(), (2, 6), (1, 16, 256, 1024), 100, 3,
+    "quick": Size("quick", ((2, 100), (6, 100)), 100, 5, IterationSettings(), (2, 6), (1, 16, 256, 1024), 100, 3,
                   100),
     "full": Size("full", tuple((d, n) for d in (1, 2, 6) for n in (20, 100, 300)), 100, 5, IterationSettings(),
                  (2, 6), (1, 4, 16, 64, 256, 1024), 100, 5, 400),
@@ -151,7 +151,9 @@ def run_suite(size: Union[str, Size], out: Union[str, os.PathLike], results: Uni
              + ("" if size.name == "full" else " (a subset of the full grid d in {1, 2, 6} x n in {20, 100, 300})"),
              "one thread (torch and BLAS); ubotorch keeps its GP between iterations (MAP warm start plus random "
              "restarts, slice sampling continues its chain) while BoTorch fits a fresh SingleTaskGP at every "
-             "iteration: each library's own loop"]
+             "iteration: each library's own loop",
+             "the contenders take turns from the same n points, one point added per iteration; an iteration's time "
+             "varies with its optimisers' step counts, so the ratios of a short run move by tens of percent"]
     if not botorch:
         notes.append("BoTorch parts skipped: botorch is not installed (pip install 'ubotorch[botorch]')")
     start = time.perf_counter()

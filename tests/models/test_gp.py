@@ -8,6 +8,7 @@ import torch
 from scipy import stats
 
 from ubotorch.models import GP, Matern52Kernel, RBFKernel, psd_cholesky
+from ubotorch.models.kernels import StationaryKernel
 
 DT = torch.float64
 
@@ -253,11 +254,20 @@ def test_posterior_equals_botorch_single_task_gp(botorch_twin):
                                rtol=1e-6, atol=1e-10)
 
 
+class _TorchOnlyMatern(Matern52Kernel):
+    """The base class's NumPy path (through torch): the sampler must not pack its triangles."""
+
+    from_scaled_sqdist_numpy = StationaryKernel.from_scaled_sqdist_numpy
+
+
+@pytest.mark.parametrize("kernel_cls", [Matern52Kernel, RBFKernel, _TorchOnlyMatern])
 @pytest.mark.parametrize("signal_variance", [None, 0.5])
-def test_log_posterior_rows_is_log_posterior_of_bit_for_bit(signal_variance):
-    # The slice sampler's list path must not change a single chain: same floats as the tensor path.
+def test_log_posterior_rows_is_log_posterior_of_bit_for_bit(kernel_cls, signal_variance):
+    # The slice sampler's list path (upper triangles only) must not change a single chain.
     g = torch.Generator().manual_seed(4)
     X = torch.rand(23, 3, generator=g)
-    gp = GP(X, torch.sin(5 * X).sum(-1), signal_variance=signal_variance)
+    gp = GP(X, torch.sin(5 * X).sum(-1), kernel=kernel_cls(3), signal_variance=signal_variance)
     theta = torch.randn(5, 3, generator=g)
-    assert gp.log_posterior_rows()(theta.tolist()) == gp.log_posterior_of(theta).tolist()
+    rows = gp.log_posterior_rows()
+    assert rows(theta.tolist()) == gp.log_posterior_of(theta).tolist()
+    assert rows(theta[:1].tolist()) == gp.log_posterior_of(theta[:1]).tolist()  # buffers per batch size

@@ -23,7 +23,7 @@ import torch
 from torch import Tensor, nn
 
 from .kernels import Matern52Kernel, StationaryKernel, scaled_sqdist
-from .linalg import _quad_and_half_logdet_lapack, psd_cholesky
+from .linalg import UpperTriangleEvidence, _quad_and_half_logdet_lapack, psd_cholesky
 
 __all__ = ["GP", "LOG_LENGTHSCALE_BOUNDS", "psd_cholesky"]
 
@@ -358,7 +358,8 @@ class GP(nn.Module):
         The data (squared distances, standardised y, output scale) are bound once, in float64;
         each call runs the same NumPy/LAPACK arithmetic as ``log_posterior_of`` on a CPU
         float64 tensor without autograd (the same values bit for bit), minus the tensor round
-        trips and cache checks that cost as much as the algebra at these sizes.
+        trips and cache checks that cost as much as the algebra at these sizes, and with a
+        NumPy kernel only on the upper triangles (:class:`~.linalg.UpperTriangleEvidence`).
 
         Returns:
             A function `k` rows of d log-lengthscales -> `k` log posteriors (valid until the
@@ -367,10 +368,15 @@ class GP(nn.Module):
         sqdist, y = self._data_in(torch.float64)
         sqdist, y, n = sqdist.numpy(), y.numpy(), y.shape[0]
         outputscale = self.outputscale
+        if type(self.kernel).from_scaled_sqdist_numpy is not StationaryKernel.from_scaled_sqdist_numpy:
+            # An elementwise NumPy kernel: evaluate it on the upper triangles only.
+            evidence = UpperTriangleEvidence(sqdist, self.noise, self.kernel.from_scaled_sqdist_numpy)
+        else:
+            evidence = lambda theta, y: self._lml_terms_numpy(theta, sqdist, y)  # noqa: E731
 
         def log_posterior(rows: List[List[float]]) -> List[float]:
             theta = np.array(rows, dtype=np.float64)
-            quad, half_logdet = self._lml_terms_numpy(theta, sqdist, y)
+            quad, half_logdet = evidence(theta, y)
             return (self._lml_from_terms(quad, half_logdet, n, outputscale) + self.log_prior_of(theta)).tolist()
 
         return log_posterior

@@ -10,7 +10,7 @@ import torch
 from scipy.linalg import get_lapack_funcs
 from torch import Tensor
 
-__all__ = ["psd_cholesky"]
+__all__ = ["UpperTriangleEvidence", "psd_cholesky"]
 
 _JITTERS = tuple(10.0**e for e in range(-10, -1))  # 1e-10 .. 1e-2, relative to the diagonal
 
@@ -86,3 +86,44 @@ def _quad_and_half_logdet_lapack(K: np.ndarray, y: np.ndarray) -> Tuple[np.ndarr
         quad[i] = v @ v
         half_logdet[i] = np.log(np.diagonal(L)).sum()
     return quad, half_logdet
+
+
+class UpperTriangleEvidence:
+    """(yᵀ K⁻¹ y, ½ log det K) for K = κ(Σ_j D_j / ℓ_j²) + σ² I, built from upper triangles only.
+
+    LAPACK's Cholesky reads one triangle of K, so the kernel is evaluated on the n(n+1)/2
+    entries on and above the diagonal (about half the exp and sqrt work) and scattered into a
+    reused zero matrix. Every entry is computed by the same elementwise operations as when the
+    whole matrix is built (the squared distances are symmetric to the bit), so the results are
+    the same floats: this is the slice sampler's fast path, for kernels whose
+    ``from_scaled_sqdist_numpy`` is elementwise NumPy.
+
+    Args:
+        sqdist: `d x n x n` per-dimension squared distances (float64).
+        noise: the nugget σ².
+        kernel_numpy: κ on a NumPy array of scaled squared distances (elementwise).
+    """
+
+    def __init__(self, sqdist: np.ndarray, noise: float, kernel_numpy) -> None:
+        n = sqdist.shape[-1]
+        rows, cols = np.triu_indices(n)
+        self._packed = np.ascontiguousarray(sqdist[:, rows, cols])  # d x n(n+1)/2
+        self._flat = rows * n + cols
+        self._n, self._noise, self._kernel = n, float(noise), kernel_numpy
+        self._buffers = {}
+
+    def __call__(self, log_lengthscale: np.ndarray, y: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """Args: log_lengthscale: `k x d`; y: `n`. Returns: two `k` arrays."""
+        inv_sq = np.exp(-2.0 * log_lengthscale)  # k x d
+        packed = self._packed
+        r2 = packed[0] * inv_sq[:, 0, None]
+        for j in range(1, packed.shape[0]):
+            r2 += packed[j] * inv_sq[:, j, None]
+        k, n = r2.shape[0], self._n
+        K = self._buffers.get(k)
+        if K is None:
+            K = self._buffers[k] = np.zeros((k, n, n))  # the lower triangle stays 0 (never read)
+        K.reshape(k, n * n)[:, self._flat] = self._kernel(r2)
+        diag = np.arange(n)
+        K[:, diag, diag] += self._noise
+        return _quad_and_half_logdet_lapack(K, y)

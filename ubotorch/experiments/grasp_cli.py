@@ -70,12 +70,16 @@ def _progress(quiet: bool) -> Callable[[str, int], Callable[[], None]]:
     bars = []
 
     def step(description: str, total: int) -> Callable[[], None]:
-        for bar in bars:
-            bar.close()
+        close()
         bar = tqdm(total=total, desc=description, disable=quiet, leave=True, file=sys.stderr)
         bars.append(bar)
         return lambda: bar.update(1)
 
+    def close() -> None:
+        for bar in bars:
+            bar.close()
+
+    step.close = close
     return step
 
 
@@ -112,7 +116,7 @@ def main(args: argparse.Namespace) -> int:
         print(f"ubotorch grasp: {error}", file=sys.stderr)
         return 1
     summary = write_outputs(job, progress)
-    progress("done", 0)
+    progress.close()
     failures = f", {len(summary['failed'])} failed simulation(s) scored 0" if summary["failed"] else ""
     print(f"\n{options.label}: {summary['evaluations']} grasps{failures}, {job.seconds:.0f} s\n")
     print(_table(summary, options.method))
@@ -126,7 +130,7 @@ def _table(summary: Dict[str, Any], method: str) -> str:
     chosen, best = summary, summary["best_observed"]
 
     def row(label: str, fn: Callable[[Dict[str, Any]], str]) -> str:
-        return f"{label:<36}{fn(chosen):<34}{fn(best)}"
+        return f"{label:<40}{fn(chosen):<34}{fn(best)}"
 
     def vector(values: Sequence[float], fmt: str) -> str:
         return ", ".join(format(v, fmt) for v in values)

@@ -18,12 +18,10 @@ and pytorch-kinematics read the very same file (``resolve_robot_urdf``).
 """
 from __future__ import annotations
 
-import hashlib
 import math
 import os
 import pathlib
 import re
-import tempfile
 import warnings
 from typing import List, Optional, Tuple
 
@@ -31,7 +29,7 @@ import pytorch_kinematics as pk
 import torch
 from torch import nn
 
-from .hand import _cache_dir
+from .hand import write_cached_urdf
 
 __all__ = ["ARM_JOINTS", "ArmKinematics", "DEFAULT_ROBOT", "NOMINAL_POSTURE_DEG", "resolve_robot_urdf"]
 
@@ -75,15 +73,7 @@ def resolve_robot_urdf(model: str = DEFAULT_ROBOT, cache_dir: Optional[os.PathLi
     # pytorch-kinematics rejects <texture>; its URDF reader warns about every Gazebo <sensor>.
     text = re.sub(r"<(texture|sensor)\b[^>]*/>|<(texture|sensor)\b[^>]*>.*?</\2>", "", source.read_text(), flags=re.S)
     text = text.replace("package://", str(share) + os.sep)
-    folder = pathlib.Path(cache_dir) if cache_dir is not None else _cache_dir()
-    folder.mkdir(parents=True, exist_ok=True)
-    target = folder / f"{model}_{hashlib.sha1(text.encode()).hexdigest()[:12]}.urdf"
-    if not target.is_file():
-        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".urdf")
-        with os.fdopen(fd, "w") as handle:
-            handle.write(text)
-        os.replace(tmp, target)
-    return target
+    return write_cached_urdf(text, model, cache_dir)
 
 
 def _skew_vee(matrix: torch.Tensor) -> torch.Tensor:

@@ -78,10 +78,18 @@ def resolve_hand_urdf(model: str = "left_hand_mk3", cache_dir: Optional[os.PathL
     for mesh in ET.fromstring(text).iter("mesh"):
         if not pathlib.Path(mesh.get("filename")).is_file():
             raise FileNotFoundError(f"mesh {mesh.get('filename')} of {model} is missing")
+    return write_cached_urdf(text, model, cache_dir)
+
+
+def write_cached_urdf(text: str, model: str, cache_dir: Optional[os.PathLike] = None) -> pathlib.Path:
+    """Write a resolved URDF once per content: ``<cache>/<model>_<hash>.urdf``, atomically.
+
+    The name carries a hash of the text, so concurrent processes never read a half-written file
+    (each writes a temporary file and renames it).
+    """
     folder = pathlib.Path(cache_dir) if cache_dir is not None else _cache_dir()
     folder.mkdir(parents=True, exist_ok=True)
-    digest = hashlib.sha1(text.encode()).hexdigest()[:12]
-    target = folder / f"{model}_{digest}.urdf"
+    target = folder / f"{model}_{hashlib.sha1(text.encode()).hexdigest()[:12]}.urdf"
     if not target.is_file():
         fd, tmp = tempfile.mkstemp(dir=folder, suffix=".urdf")
         with os.fdopen(fd, "w") as handle:

@@ -111,7 +111,7 @@ def _table(report: Dict[str, Any]) -> str:
 def figures(out_dir: PathLike, args: argparse.Namespace) -> List[Path]:
     """Write ``ablations.md`` and ``ablations.json`` (variant against base) into ``out_dir``."""
     out_dir = Path(out_dir)
-    report = compare_to_base(out_dir, getattr(args, "committed", None) or "results/grasp")
+    report = compare_to_base(out_dir)
     (out_dir / "ablations.json").write_text(json.dumps(report, indent=2) + "\n")
     (out_dir / "ablations.md").write_text(_table(report))
     return [out_dir / "ablations.md"]

@@ -79,8 +79,12 @@ def _common_iterations(methods: Dict[str, Runs]) -> List[int]:
     return sorted(set.intersection(*sets)) if sets else []
 
 
-def summarize(out_dir: Union[str, Path]) -> Dict[str, Any]:
+def summarize(out_dir: Union[str, Path], runs: Optional[Dict[str, Dict[str, Runs]]] = None) -> Dict[str, Any]:
     """The report's numbers (the content of ``summary.json``).
+
+    Args:
+        out_dir: experiment folder.
+        runs: its ``finished_runs`` when the caller has read them already.
 
     Returns:
         ``{problem: {method: {"mean", "worst", "std", "ci95": {figure: [lo, hi]}, "runs",
@@ -93,7 +97,7 @@ def summarize(out_dir: Union[str, Path]) -> Dict[str, Any]:
     summary: Dict[str, Any] = {}
     p_values: Dict[str, Dict[str, float]] = {}
     tests: Dict[str, Dict[str, Any]] = {}
-    runs = finished_runs(out_dir)
+    runs = finished_runs(out_dir) if runs is None else runs
     known = experiment.get("problems", {})  # the order the problems were run in
     order = [p for p in known if p in runs] + sorted(set(runs) - set(known))
     for problem in order:
@@ -212,10 +216,10 @@ def make_report(out_dir: Union[str, Path]) -> Dict[str, Any]:
         The summary (as written to ``summary.json``, NaN written as null).
     """
     out_dir = Path(out_dir)
-    summary = summarize(out_dir)
+    runs = finished_runs(out_dir)  # read once: the files of a large study take seconds to parse
+    summary = summarize(out_dir, runs)
     labels = read_experiment(out_dir).get("problems", {})
     write_table(summary, out_dir / "table.md", labels)
-    runs = finished_runs(out_dir)
     for problem in summary:
         if problem in runs:
             plot_problem(runs[problem], labels.get(problem, problem), out_dir / f"{problem}_iterations.png")

@@ -31,6 +31,7 @@ __all__ = [
     "quality_map",
     "save_quality_map_png",
     "GraspObjective",
+    "score_grasps",
     "GraspSimulationError",
     "noisy_hand_poses",
     "physical_grasps",
@@ -49,7 +50,7 @@ _MODULES = {
                 "ferrari_canny", "grasp_volume", "object_wrench_space", "simox_quality"),
     "pybullet_sim": ("Contact", "GraspResult", "PyBulletGraspSimulator"),
     "render": ("render_grasp",),
-    "objective": ("GraspObjective", "GraspSimulationError"),
+    "objective": ("GraspObjective", "GraspSimulationError", "score_grasps"),
     "physical": ("noisy_hand_poses", "physical_grasps", "physical_noise", "sigma_point_hand_poses"),
 }
 _WHERE = {name: module for module, names in _MODULES.items() for name in names}

@@ -7,7 +7,7 @@ raises ``GraspSimulationError``. What a failure scores is the caller's choice
 
 from __future__ import annotations
 
-from typing import Optional
+from typing import Any, Callable, Dict, Iterable, Optional
 
 import pybullet as p
 import torch
@@ -15,7 +15,7 @@ import torch
 from simulators.catalog import Placement
 from simulators.pybullet_sim import GraspResult, PyBulletGraspSimulator
 
-__all__ = ["GraspObjective", "GraspSimulationError"]
+__all__ = ["GraspObjective", "GraspSimulationError", "score_grasps"]
 
 
 class GraspSimulationError(RuntimeError):
@@ -97,3 +97,32 @@ class GraspObjective:
         if x.shape != (self.dims,):
             raise ValueError(f"x must have shape ({self.dims},) or (B, {self.dims}), got {tuple(x.shape)}")
         return self._quality(x)
+
+
+def score_grasps(grasp: Callable[[Any], GraspResult], inputs: Iterable[Any], on_failure: float = 0.0,
+                 tick: Optional[Callable[[], None]] = None) -> Dict[str, Any]:
+    """Simulate one grasp per input; a simulation that raises scores ``on_failure``, no closure.
+
+    Args:
+        grasp: input -> ``GraspResult`` (e.g. ``GraspObjective.grasp`` for parameters, or a
+            pose-taking call); may raise.
+        inputs: the N inputs (perturbed parameters, perturbed hand poses).
+        on_failure: the quality a failed simulation scores (the caller's failure policy).
+        tick: optional callable, called after each grasp.
+
+    Returns:
+        ``{"values": N qualities, "force_closure": N bools, "failed": count}``.
+    """
+    values, closed, failed = [], [], 0
+    for item in inputs:
+        try:
+            outcome = grasp(item)
+            values.append(float(outcome.quality))
+            closed.append(bool(outcome.force_closure))
+        except Exception:  # noqa: BLE001 - a failed simulation scores the caller's value
+            values.append(float(on_failure))
+            closed.append(False)
+            failed += 1
+        if tick is not None:
+            tick()
+    return {"values": values, "force_closure": closed, "failed": failed}

@@ -16,6 +16,7 @@ import torch
 from kinematics.arm import ArmKinematics
 from kinematics.noise import NoiseModel, PhysicalInputNoise, make_noise
 from kinematics.noise_spec import NoiseSpec, parse_noise
+from simulators.objective import score_grasps
 from simulators.pybullet_sim import PyBulletGraspSimulator
 
 __all__ = ["noisy_hand_poses", "physical_grasps", "physical_noise", "sigma_point_hand_poses"]
@@ -80,16 +81,5 @@ def physical_grasps(objective: Any, x, model: PhysicalInputNoise, num_samples: i
         (mean, worst, std, share in force closure) is ``ubotorch.experiments.physical.physical_robustness``.
     """
     simulator = getattr(objective, "simulator", objective)
-    values, closed, failed = [], [], 0
-    for pose in noisy_hand_poses(simulator, model, x, num_samples, seed):
-        try:
-            outcome = objective.grasp_at(pose, x)
-            values.append(float(outcome.quality))
-            closed.append(bool(outcome.force_closure))
-        except Exception:  # noqa: BLE001 - a failed simulation scores the caller's value
-            values.append(float(on_failure))
-            closed.append(False)
-            failed += 1
-        if tick is not None:
-            tick()
-    return {"values": values, "force_closure": closed, "failed": failed}
+    return score_grasps(lambda pose: objective.grasp_at(pose, x), noisy_hand_poses(simulator, model, x, num_samples, seed),
+                        on_failure, tick)

@@ -132,19 +132,13 @@ def _summary(objective, x: List[float], quality: float, uo: Optional[float], opt
         figures = physical_robustness(objective, torch.tensor(x, dtype=torch.float64), physical,
                                       options.robustness_samples, seed, float(GRASP_LOOP["on_failure"]), tick)
         return GraspSummary([float(v) for v in x], float(quality), uo, figures, np.asarray(pose).tolist())
-    values, closed, failed = [], [], 0
-    for sample in perturb(torch.tensor(x, dtype=torch.float64), options.input_noise, options.robustness_samples, seed):
-        try:
-            outcome = objective.grasp(sample)
-            values.append(float(outcome.quality))
-            closed.append(bool(outcome.force_closure))
-        except Exception:  # noqa: BLE001 - a failed simulation scores the protocol's value
-            values.append(float(GRASP_LOOP["on_failure"]))
-            closed.append(False)
-            failed += 1
-        tick()
-    figures = {**robustness_profile(torch.tensor(values)), "force_closure": float(np.mean(closed)),
-               "samples": options.robustness_samples, "failed": failed}
+    from simulators import score_grasps
+
+    samples = perturb(torch.tensor(x, dtype=torch.float64), options.input_noise, options.robustness_samples, seed)
+    grasps = score_grasps(objective.grasp, samples, float(GRASP_LOOP["on_failure"]), tick)
+    figures = {**robustness_profile(torch.tensor(grasps["values"], dtype=torch.float64)),
+               "force_closure": float(np.mean(grasps["force_closure"])), "samples": options.robustness_samples,
+               "failed": grasps["failed"]}
     return GraspSummary([float(v) for v in x], float(quality), uo, figures, np.asarray(pose).tolist())
 
 

@@ -24,3 +24,21 @@ def test_bad_sizes():
         latin_hypercube(0, 2)
     with pytest.raises(ValueError, match="d must"):
         sobol(4, 0)
+
+
+@pytest.mark.parametrize("default", [torch.float32, torch.float64])
+def test_sobol_does_not_depend_on_the_default_dtype(default):
+    # The engine's first point is computed at construction in the default dtype (the conftest sets
+    # float64); a float32-default process (the CLI) must draw the very same points.
+    previous = torch.get_default_dtype()
+    torch.set_default_dtype(torch.float32)
+    try:
+        reference = torch.quasirandom.SobolEngine(3, scramble=True, seed=5).draw(8, dtype=torch.float64)
+    finally:
+        torch.set_default_dtype(previous)
+    torch.set_default_dtype(default)
+    try:
+        assert torch.equal(sobol(8, 3, seed=5), reference)
+        assert torch.get_default_dtype() == default
+    finally:
+        torch.set_default_dtype(previous)

@@ -6,7 +6,7 @@ from typing import Optional
 import torch
 from torch import Tensor
 
-__all__ = ["latin_hypercube", "sobol"]
+__all__ = ["latin_hypercube", "sobol", "sobol_engine"]
 
 
 def _check_size(n: int, d: int) -> None:
@@ -50,5 +50,19 @@ def sobol(n: int, d: int, seed: Optional[int] = None, dtype: torch.dtype = torch
         n x d points.
     """
     _check_size(n, d)
-    engine = torch.quasirandom.SobolEngine(d, scramble=True, seed=seed)
-    return engine.draw(n, dtype=torch.float64).to(dtype)
+    return sobol_engine(d, seed).draw(n, dtype=torch.float64).to(dtype)
+
+
+def sobol_engine(d: int, seed: Optional[int] = None) -> torch.quasirandom.SobolEngine:
+    """torch's scrambled Sobol engine in d dimensions, the same whatever the default dtype.
+
+    ``SobolEngine`` computes its first point when it is built, in the default dtype: a caller
+    who set float64 (as BoTorch users do) would get a first point differing in the last bits and
+    so a different run from the same seed. It is built under float32, torch's own default.
+    """
+    previous = torch.get_default_dtype()
+    torch.set_default_dtype(torch.float32)
+    try:
+        return torch.quasirandom.SobolEngine(d, scramble=True, seed=seed)
+    finally:
+        torch.set_default_dtype(previous)

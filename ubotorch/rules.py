@@ -23,6 +23,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from .design import sobol_engine
 from .unscented import (IntegrationRule, MonteCarloTransform, SphericalCubatureTransform, StdLike,
                         UnscentedTransform, _fixed_factor)
 
@@ -96,8 +97,7 @@ class QuasiMonteCarloTransform(IntegrationRule):
         if not isinstance(num_samples, int) or num_samples < 1:
             raise ValueError(f"num_samples must be an int >= 1, got {num_samples!r}")
         factor = _fixed_factor(dim, std, covariance, covariance_fn)
-        engine = torch.quasirandom.SobolEngine(dim, scramble=True, seed=int(seed) % (2**31))
-        uniform = engine.draw(num_samples, dtype=torch.float64).clamp(1e-10, 1 - 1e-10)
+        uniform = sobol_engine(dim, int(seed) % (2**31)).draw(num_samples, dtype=torch.float64).clamp(1e-10, 1 - 1e-10)
         standard = torch.special.ndtri(uniform).to(factor.dtype)
         weights = torch.full((num_samples,), 1.0 / num_samples, dtype=factor.dtype)
         super().__init__(standard @ factor.transpose(-1, -2), weights, bounds, standard, covariance_fn)

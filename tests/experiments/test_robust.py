@@ -9,6 +9,7 @@ from ubotorch import PRESETS, BayesianOptimizer
 from ubotorch.experiments.cli import main as cli_main
 from ubotorch.experiments.methods import METHODS, method_preset
 from ubotorch.experiments.protocols import ROBUST, ROBUST_SMOKE, STUDIES
+from ubotorch.experiments.robust_report import read_curves
 from ubotorch.experiments.spec import RunSpec, make_specs
 from ubotorch.records import JsonLines, RobustnessRecord, parse_record
 from ubotorch.unscented import UnscentedTransform
@@ -39,7 +40,17 @@ def test_report(results):
             assert entry["runs"] == 2 and entry["regret"] >= -1e-9 and entry["seconds_per_iteration"] > 0
             assert set(entry["ci95"]) == {"mean", "worst", "std", "regret"}
     assert set(summary["ranking"]) == set(ROBUST_SMOKE["peak1"].methods)
+    curves = read_curves(results)
+    pooled = summary["pooled"]
+    assert pooled["reference"] == "ubo-map" and set(pooled["methods"]) == set(ROBUST_SMOKE["peak1"].methods) - {"ubo-map"}
+    for method, counts in pooled["methods"].items():
+        gains = [curves[p]["ubo-map"][i]["regret"][-1] - curves[p][method][i]["regret"][-1]
+                 for p in ("peak1", "branin") for i in range(2)]
+        assert (counts["wins"], counts["losses"], counts["ties"]) == (sum(g > 0 for g in gains), sum(g < 0 for g in gains),
+                                                                      sum(g == 0 for g in gains))
+        assert counts["pairs"] == 4 and counts["problems"] == 2
     table = (results / "table.md").read_text()
+    assert "pooled over every (problem, run) pair" in table
     assert "## Narrow peak 1-D" in table and "| ubo-qmc-map |" in table and "Mean rank" in table
     for problem in ("peak1", "branin"):
         assert (results / f"{problem}_iterations.png").read_bytes()[:8] == PNG
@@ -104,6 +115,25 @@ def test_standard_suite_table():
     assert {s.seed for s in specs} == {specs[0].seed}  # one seed per (problem, run): same initial design
     for spec in specs:
         assert RunSpec.from_dict(json.loads(json.dumps(spec.to_dict()))) == spec
+
+
+def test_method_subset_pairs_with_the_full_set(results, tmp_path):
+    subset = ["bo-map", "ubo-qmc-map"]
+    specs = make_specs(ROBUST_SMOKE, STUDIES["robust"].factory, ["branin"], 2, methods=subset)
+    full = {(s.method, s.run): s for s in make_specs(ROBUST_SMOKE, STUDIES["robust"].factory, ["branin"], 2)}
+    assert [(s.method, s.run) for s in specs] == [(m, r) for r in range(2) for m in subset]
+    assert all(spec == full[spec.method, spec.run] for spec in specs)
+    out = tmp_path / "subset"
+    assert cli_main([*SMOKE, "--out", str(out), "--problems", "branin", "--methods", "ubo-qmc-map", "--runs", "1",
+                     "--no-report"]) == 0
+    stem = "branin-ubo-qmc-map-000"
+    assert sorted(p.name for p in (out / "runs").glob("*.jsonl")) == [f"{stem}.jsonl", f"{stem}.loop.jsonl"]
+    evaluations = [[(r["x"], r["y"]) for r in read(folder / "runs" / f"{stem}.loop.jsonl") if r["type"] == "evaluation"]
+                   for folder in (out, results)]
+    assert evaluations[0] == evaluations[1]
+    with pytest.raises(SystemExit, match="--methods.*ubo-gh-map"):
+        cli_main([*SMOKE, "--out", str(tmp_path / "never"), "--methods", "ubo-gh-map"])
+    assert not (tmp_path / "never").exists()
 
 
 def test_methods_keep_the_presets():

@@ -23,6 +23,8 @@ def configure_parser(parser: argparse.ArgumentParser, study: str) -> None:
                             help=f"which set of problems and settings (default: {next(iter(spec.suites))})")
     parser.add_argument(spec.problem_flag, dest="problems", nargs="+", choices=[*names, "all"], default=["all"],
                         metavar="NAME", help=f"{', '.join(names)} or all (default: all)")
+    parser.add_argument("--methods", nargs="+", default=None, metavar="NAME",
+                        help="run only these of each problem's methods (default: all of them)")
     parser.add_argument("--runs", type=int, default=spec.default_runs,
                         help=f"paired runs per problem (default: {spec.default_runs})")
     parser.add_argument("--workers", type=int, default=2, help="local worker processes (default: 2)")
@@ -64,8 +66,13 @@ def main(args: argparse.Namespace) -> int:
     if unknown:
         raise SystemExit(f"ubotorch reproduce {args.study}: {study.problem_flag} {unknown} not in the "
                          f"{args.suite or 'study'} suite ({', '.join(protocols)})")
+    offered = {method for name in problems for method in protocols[name].methods}
+    missing = sorted(set(args.methods or ()) - offered)
+    if missing:
+        raise SystemExit(f"ubotorch reproduce {args.study}: --methods {missing} not run on {', '.join(problems)} "
+                         f"(their methods: {', '.join(sorted(offered))})")
     specs = make_specs(protocols, study.factory, problems, args.runs, n_init=args.init, n_iter=args.iters,
-                       base_seed=args.seed)
+                       base_seed=args.seed, methods=args.methods)
     outcomes = run_all(specs, args.out, workers=args.workers, ray_address=args.ray, progress=not args.quiet)
     failed = [s.stem for s, o in zip(specs, outcomes) if o["status"] == "failed"]
     if failed:

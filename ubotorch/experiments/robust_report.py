@@ -8,7 +8,9 @@ Reads the finished runs of ``DIR/runs`` (``ubotorch.experiments.runs``) and writ
   the regret (the mean where no regret is known) against the reference method (the paper's UBO,
   ``ubo-mcmc``, else ``ubo-map``), runs paired by index (same initial design, same robustness
   perturbations); and the wall time per iteration (median over runs). Then the mean rank of
-  each method over the problems (rank 1: the lowest mean regret, or highest mean);
+  each method over the problems (rank 1: the lowest mean regret, or highest mean), and, pooled
+  over every (problem, run) pair, how often each method's answer beats the reference's, with the
+  two-sided sign test (scale-free, so problems of any range pool);
 - ``DIR/<problem>_iterations.png``: regret (or mean), worst and wall time against the iteration;
 - ``DIR/summary.json``: the numbers.
 """
@@ -83,7 +85,9 @@ def summarize(out_dir: Union[str, Path]) -> Dict[str, Any]:
         has_regret = all(np.isfinite(_at(e, "regret", last)) for runs in methods.values() for e in runs.values())
         tested = "regret" if has_regret else "mean"
         entries = {}
+        finals = {}
         for method, runs in methods.items():
+            finals[method] = {i: _at(e, tested, last) for i, e in runs.items()}
             entry: Dict[str, Any] = {"runs": len(runs), "ci95": {}}
             for name in _FIGURES:
                 values = [_at(e, name, last) for e in runs.values()]
@@ -97,8 +101,43 @@ def summarize(out_dir: Union[str, Path]) -> Dict[str, Any]:
             entry["seconds_per_run"] = float(np.mean([e["seconds"][-1] for e in runs.values()]))
             entries[method] = entry
         problems[problem] = {"label": known.get(problem, problem), "iteration": int(last), "reference": reference,
-                             "tested": tested, "methods": entries}
-    return {"problems": problems, "ranking": _ranking(problems)}
+                             "tested": tested, "methods": entries, "finals": finals}
+    pooled = _pooled(problems)
+    for data in problems.values():
+        del data["finals"]
+    return {"problems": problems, "ranking": _ranking(problems), "pooled": pooled}
+
+
+def _pooled(problems: Dict[str, Any]) -> Dict[str, Any]:
+    """Each method against the reference (the first of :data:`REFERENCES` run everywhere), over
+    every (problem, run) pair: ``{"reference", "methods": {method: {"wins", "losses", "ties",
+    "pairs", "problems", "p_sign"}}}``; a win is a lower regret (a higher mean where no regret is
+    known) than the reference's answer of the same run."""
+    from scipy import stats
+
+    everywhere = [m for m in REFERENCES if all(m in data["finals"] for data in problems.values())]
+    if not problems or not everywhere:
+        return {"reference": None, "methods": {}}
+    reference = everywhere[0]
+    counts: Dict[str, Dict[str, int]] = {}
+    for data in problems.values():
+        sign = 1.0 if _HIGHER[data["tested"]] else -1.0
+        base = data["finals"][reference]
+        for method, runs in data["finals"].items():
+            if method == reference:
+                continue
+            entry = counts.setdefault(method, {"wins": 0, "losses": 0, "ties": 0, "pairs": 0, "problems": 0})
+            paired = sorted(set(runs) & set(base))
+            entry["problems"] += bool(paired)
+            for i in paired:
+                gain = sign * (runs[i] - base[i])
+                entry["pairs"] += 1
+                entry["wins" if gain > 0 else "losses" if gain < 0 else "ties"] += 1
+    for entry in counts.values():
+        decided = entry["wins"] + entry["losses"]
+        entry["p_sign"] = float(stats.binomtest(entry["wins"], decided).pvalue) if decided else math.nan
+    order = sorted(counts, key=lambda m: -(counts[m]["wins"] - counts[m]["losses"]) / max(counts[m]["pairs"], 1))
+    return {"reference": reference, "methods": {m: counts[m] for m in order}}
 
 
 def _ranking(problems: Dict[str, Any]) -> Dict[str, Any]:
@@ -137,9 +176,17 @@ def write_table(summary: Dict[str, Any], path: Union[str, Path]) -> None:
     lines += ["## Mean rank over the problems (1: lowest regret, or highest mean where no regret is known)", "",
               "| method | mean rank | problems |", "|---|---|---|"]
     lines += [f"| {m} | {r['mean_rank']:.2f} | {r['problems']} |" for m, r in summary["ranking"].items()]
+    pooled = summary.get("pooled", {})
+    if pooled.get("reference"):
+        lines += ["", f"## Against {pooled['reference']}, pooled over every (problem, run) pair", "",
+                  "| method | wins | losses | ties | pairs | problems | sign test p |", "|---|---|---|---|---|---|---|"]
+        lines += [f"| {m} | {c['wins']} | {c['losses']} | {c['ties']} | {c['pairs']} | {c['problems']} | "
+                  f"{'n/a' if not math.isfinite(c['p_sign']) else format(c['p_sign'], '.3g')} |"
+                  for m, c in pooled["methods"].items()]
     lines += ["", "Means over runs ± half-width of the 95% Student-t interval. mean / worst / std: of the true function "
               "at Monte Carlo perturbations of the answer; regret: J* - J(answer), J the exact expected value under "
-              "the noise, J* its maximum by dense quadrature (ubotorch.robust_functions)."]
+              "the noise, J* its maximum by dense quadrature (ubotorch.robust_functions). A win: a lower regret (a higher "
+              "mean where no regret is known) than the reference's answer of the same run (same initial design)."]
     Path(path).write_text("\n".join(lines) + "\n")
 
 

@@ -157,7 +157,8 @@ def load_problem(factory: str, name: str) -> Problem:
 
 
 def make_specs(protocols: Dict[str, Protocol], factory: str, problems: Sequence[str], runs: int,
-               n_init: Optional[int] = None, n_iter: Optional[int] = None, base_seed: int = 0) -> List[RunSpec]:
+               n_init: Optional[int] = None, n_iter: Optional[int] = None, base_seed: int = 0,
+               methods: Optional[Sequence[str]] = None) -> List[RunSpec]:
     """BO and UBO specs for ``runs`` paired runs of each problem under its protocol.
 
     Args:
@@ -168,6 +169,8 @@ def make_specs(protocols: Dict[str, Protocol], factory: str, problems: Sequence[
         n_init: override of the initial design size (smoke tests only).
         n_iter: override of the number of BO iterations (smoke tests only).
         base_seed: draws a different set of runs.
+        methods: run only these of each protocol's methods (None: all); a run's seeds do not
+            depend on which others run, so a subset pairs with the full set.
 
     Returns:
         Specs ordered run by run, problem by problem, method by method (the protocol's, BO
@@ -185,6 +188,8 @@ def make_specs(protocols: Dict[str, Protocol], factory: str, problems: Sequence[
             if n_init is not None:
                 options["n_init"] = int(n_init)
             for method in protocol.methods:
+                if methods is not None and method not in methods:
+                    continue
                 specs.append(RunSpec.create(
                     name, method, run, factory, int(protocol.n_iter if n_iter is None else n_iter), base_seed,
                     protocol.robustness_samples, protocol.final_robustness_samples, protocol.seed_problem,

@@ -79,14 +79,16 @@ class LoopConfig:
         optimizer: "lbfgs" (Sobol starts + batched L-BFGS-B) or "direct" (the authors' DIRECT-L
             then a local polish).
         rule: the acquisition's integration rule of the input noise (``ubotorch.rules.make_rule``):
-            "ut" (the unscented transform with ``kappa``, the paper), "cubature", "gh-N"
-            (Gauss-Hermite, N nodes per axis), "qmc-N" or "mc-N" (N points).
+            "auto" (the default, the robust study's recommendation: "ut" up to d = 3 or where
+            ``kappa`` is given, "qmc-32" from d = 4 on), "ut" (the unscented transform with
+            ``kappa``, the paper and every preset), "cubature", "gh-N" (Gauss-Hermite, N nodes
+            per axis), "qmc-N" or "mc-N" (N points).
         incumbent_rule: the unscented outcome's rule (the answer, ``incumbent="unscented"``), by
             the same names; None uses ``rule``. The outcome is only computed at the observed
             points, so a rule with many points costs little there.
 
     The switches after ``raw_samples`` exist for the ablations of FAITHFULNESS.md; their
-    defaults are the settings of the committed reproductions.
+    defaults are the settings of the committed reproductions, which run the presets (rule "ut").
     """
 
     acquisition: AcquisitionLike = "uei"
@@ -111,7 +113,7 @@ class LoopConfig:
     lengthscale_prior_loc: float = 1.0
     ei_bias: float = 0.0
     optimizer: str = "lbfgs"
-    rule: str = "ut"
+    rule: str = "auto"
     incumbent_rule: Optional[str] = None
 
     def __post_init__(self) -> None:
@@ -161,8 +163,9 @@ class LoopConfig:
             ("lengthscale_prior_loc", _finite, "a finite float"),
             ("ei_bias", lambda v: _finite(v) and v >= 0, "a finite float >= 0"),
             ("optimizer", lambda v: v in ("lbfgs", "direct"), "'lbfgs' or 'direct'"),
-            ("rule", _rule_name, "'ut', 'cubature', 'gh-N', 'qmc-N' or 'mc-N'"),
-            ("incumbent_rule", lambda v: v is None or _rule_name(v), "None, 'ut', 'cubature', 'gh-N', 'qmc-N' or 'mc-N'"),
+            ("rule", _rule_name, "'auto', 'ut', 'cubature', 'gh-N', 'qmc-N' or 'mc-N'"),
+            ("incumbent_rule", lambda v: v is None or _rule_name(v),
+             "None, 'auto', 'ut', 'cubature', 'gh-N', 'qmc-N' or 'mc-N'"),
         )
 
     def replace(self, **changes: Any) -> "LoopConfig":
@@ -198,6 +201,7 @@ class LoopConfig:
         elif acquisition is None:
             raise ValueError(f"the run used a custom acquisition ({data['acquisition']}); pass it as acquisition=")
         data["acquisition"] = acquisition
+        data.setdefault("rule", "ut")  # a log older than the option: the unscented transform ran
         return cls(**data)
 
 
@@ -208,9 +212,10 @@ class LoopConfig:
 #: configuration further reads kappa = 0 and biases EI by 0.01 / sigma_s (``kappa``, ``ei_bias``).
 _AUTHORS = dict(sigma_point_boundary="none", prior_mean="zero", lengthscale_prior_loc=1.0, optimizer="direct",
                 burn_in=100)
+#: Every preset keeps the paper's unscented transform (rule "ut"), whatever ``LoopConfig``'s default.
 PRESETS: Dict[str, LoopConfig] = {
-    "bo": LoopConfig(acquisition="ei", incumbent="best"),
-    "ubo": LoopConfig(acquisition="uei", incumbent="unscented"),
-    "paper-bo": LoopConfig(acquisition="ei", incumbent="best", **_AUTHORS),
-    "paper": LoopConfig(acquisition="uei", incumbent="unscented", **_AUTHORS),
+    "bo": LoopConfig(acquisition="ei", incumbent="best", rule="ut"),
+    "ubo": LoopConfig(acquisition="uei", incumbent="unscented", rule="ut"),
+    "paper-bo": LoopConfig(acquisition="ei", incumbent="best", rule="ut", **_AUTHORS),
+    "paper": LoopConfig(acquisition="uei", incumbent="unscented", rule="ut", **_AUTHORS),
 }

@@ -20,6 +20,7 @@ from torch import Tensor, nn
 
 from .acquisition import Unscented, UnscentedOutcome, build_acquisition
 from .config import LoopConfig
+from .rules import resolve_rule
 from .design import latin_hypercube, sobol
 from .models import GP, Matern52Kernel, RBFKernel, fit_map, sample_hyperparameters
 from .optim import check_bounds, optimize_acquisition, optimize_acquisition_direct, raw_chunk_for
@@ -52,8 +53,8 @@ class BayesianOptimizer:
     Attributes:
         config: the validated configuration.
         model: the current GP (None before the first fit); ``transform`` the acquisition's
-            integration rule of the input noise in the unit cube (``config.rule``, the unscented
-            transform by default), ``incumbent_transform`` the unscented outcome's
+            integration rule of the input noise in the unit cube (``config.rule``; by default the
+            unscented transform up to d = 3, QMC with 32 points above), ``incumbent_transform`` the unscented outcome's
             (``config.incumbent_rule``; the same object by default).
     """
 
@@ -87,7 +88,7 @@ class BayesianOptimizer:
         else:
             self.transform = UnscentedTransform(self.dim, kappa=self.config.kappa, bounds=box,
                                                 covariance_fn=input_covariance)
-        if self.config.rule != "ut":
+        if resolve_rule(self.config.rule, self.dim, self.config.kappa) != "ut":
             self.transform = self._rule(self.config.rule, box, input_covariance)
         # The unscented outcome's rule (the answer): the acquisition's unless one is named.
         incumbent_rule = self.config.incumbent_rule

@@ -4,6 +4,9 @@ A rule approximates E f(x + eps), eps ~ N(0, Sigma), by sum_i w_i f(x + o_i) (``
 :func:`make_rule` builds any of them from a short name, the form ``LoopConfig.rule`` and
 ``LoopConfig.incumbent_rule`` take:
 
+- ``"auto"``: the library's default, the robust study's recommendation (README, ``results/robust``):
+  ``"ut"`` where d <= 3 or a kappa is given, ``"qmc-32"`` from d = 4 on, where kappa = 3 - d
+  gives the unscented transform's centre a negative weight (:func:`resolve_rule`);
 - ``"ut"``: the unscented transform, 2d + 1 points (kappa = 3 - d unless given; the paper);
 - ``"cubature"``: third-degree spherical cubature, 2d points, weights 1 / (2d);
 - ``"gh-N"``: tensor Gauss-Hermite with N nodes per axis, N^d points (exact for polynomials
@@ -27,11 +30,29 @@ from .design import sobol_engine
 from .unscented import (IntegrationRule, MonteCarloTransform, SphericalCubatureTransform, StdLike,
                         UnscentedTransform, _fixed_factor)
 
-__all__ = ["GaussHermiteTransform", "QuasiMonteCarloTransform", "RULE_NAMES", "make_rule", "parse_rule"]
+__all__ = ["AUTO_HIGH_DIM_RULE", "AUTO_MAX_UT_DIM", "GaussHermiteTransform", "QuasiMonteCarloTransform", "RULE_NAMES",
+           "make_rule", "parse_rule", "resolve_rule"]
 
 #: The rule names :func:`make_rule` accepts (N: a positive count).
-RULE_NAMES = ("ut", "cubature", "gh-N", "qmc-N", "mc-N")
-_PATTERN = re.compile(r"^(ut|cubature)$|^(gh|qmc|mc)-([1-9][0-9]*)$")
+RULE_NAMES = ("auto", "ut", "cubature", "gh-N", "qmc-N", "mc-N")
+_PATTERN = re.compile(r"^(auto|ut|cubature)$|^(gh|qmc|mc)-([1-9][0-9]*)$")
+#: ``"auto"``: the unscented transform up to this dimension, :data:`AUTO_HIGH_DIM_RULE` above it.
+AUTO_MAX_UT_DIM = 3
+AUTO_HIGH_DIM_RULE = "qmc-32"
+
+
+def resolve_rule(name: str, dim: int, kappa: Optional[float] = None) -> str:
+    """The rule ``name`` stands for in ``dim`` dimensions: ``"auto"`` is ``"ut"`` where
+    d <= :data:`AUTO_MAX_UT_DIM` or ``kappa`` is given (a kappa asks for the unscented
+    transform), else :data:`AUTO_HIGH_DIM_RULE`; every other name is itself.
+
+    Raises:
+        ValueError: ``name`` is not one of :data:`RULE_NAMES`.
+    """
+    parse_rule(name)
+    if name != "auto":
+        return name
+    return "ut" if dim <= AUTO_MAX_UT_DIM or kappa is not None else AUTO_HIGH_DIM_RULE
 
 
 def parse_rule(name: str) -> Tuple[str, Optional[int]]:
@@ -109,7 +130,7 @@ def make_rule(name: str, dim: int, std: StdLike = None, covariance: Optional[Ten
     """The integration rule ``name`` (see :data:`RULE_NAMES`) for the noise N(0, Sigma).
 
     Args:
-        name: ``"ut"``, ``"cubature"``, ``"gh-N"``, ``"qmc-N"`` or ``"mc-N"``.
+        name: ``"auto"``, ``"ut"``, ``"cubature"``, ``"gh-N"``, ``"qmc-N"`` or ``"mc-N"``.
         dim: input dimension d.
         std, covariance, covariance_fn: the noise, as every rule takes it (exactly one).
         kappa: the unscented transform's kappa (``"ut"`` only; None: 3 - d).
@@ -119,7 +140,7 @@ def make_rule(name: str, dim: int, std: StdLike = None, covariance: Optional[Ten
     Returns:
         The rule (an ``IntegrationRule``).
     """
-    kind, count = parse_rule(name)
+    kind, count = parse_rule(resolve_rule(name, dim, kappa))
     noise = dict(std=std, covariance=covariance, bounds=bounds, covariance_fn=covariance_fn)
     if kind == "ut":
         return UnscentedTransform(dim, kappa=kappa, **noise)

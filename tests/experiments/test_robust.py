@@ -41,7 +41,10 @@ def test_report(results):
             assert set(entry["ci95"]) == {"mean", "worst", "std", "regret"}
     assert set(summary["ranking"]) == set(ROBUST_SMOKE["peak1"].methods)
     curves = read_curves(results)
-    pooled = summary["pooled"]
+    assert set(summary["pooled"]) == {"all", "d <= 3", "d >= 4"} and not summary["pooled"]["d >= 4"]["methods"]
+    assert summary["pooled"]["d <= 3"] == summary["pooled"]["all"]  # peak1 and branin: d = 1, 2
+    assert [summary["problems"][p]["dim"] for p in ("peak1", "branin")] == [1, 2]
+    pooled = summary["pooled"]["all"]
     assert pooled["reference"] == "ubo-map" and set(pooled["methods"]) == set(ROBUST_SMOKE["peak1"].methods) - {"ubo-map"}
     for method, counts in pooled["methods"].items():
         gains = [curves[p]["ubo-map"][i]["regret"][-1] - curves[p][method][i]["regret"][-1]
@@ -50,7 +53,7 @@ def test_report(results):
                                                                       sum(g == 0 for g in gains))
         assert counts["pairs"] == 4 and counts["problems"] == 2
     table = (results / "table.md").read_text()
-    assert "pooled over every (problem, run) pair" in table
+    assert "pooled over every (problem, run) pair of every problem" in table
     assert "## Narrow peak 1-D" in table and "| ubo-qmc-map |" in table and "Mean rank" in table
     for problem in ("peak1", "branin"):
         assert (results / f"{problem}_iterations.png").read_bytes()[:8] == PNG

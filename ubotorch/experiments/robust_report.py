@@ -34,10 +34,13 @@ __all__ = ["REFERENCES", "make_report", "read_curves", "summarize"]
 REFERENCES = ("ubo-mcmc", "ubo-map", "ubo")
 _FIGURES = ("mean", "worst", "std", "regret")
 _HIGHER = {"mean": True, "worst": True, "std": False, "regret": False}
+#: The pooled comparison's groups of problems, by input dimension: the paper's kappa = 3 - d gives
+#: the unscented transform's centre a negative weight from d = 4 on.
+_GROUPS = {"all": lambda d: True, "d <= 3": lambda d: d <= 3, "d >= 4": lambda d: d >= 4}
 
 
 def read_curves(out_dir: Union[str, Path]) -> Dict[str, Dict[str, Dict[int, Dict[str, np.ndarray]]]]:
-    """``{problem: {method: {run: {"iteration", "mean", "worst", "std", "regret", "seconds"}}}}``.
+    """``{problem: {method: {run: {"iteration", "mean", "worst", "std", "regret", "seconds", "dim"}}}}``.
 
     Finished runs only; ``regret`` is NaN where the run file has none (the grasp problem).
     """
@@ -50,7 +53,7 @@ def read_curves(out_dir: Union[str, Path]) -> Dict[str, Dict[str, Dict[int, Dict
                 records = [r for r in JsonLines(out / "runs" / f"{stem}.jsonl").read() if isinstance(r, RobustnessRecord)]
                 by_iteration = {r.iteration: r for r in records}
                 iterations = sorted(by_iteration)
-                entry = {"iteration": np.array(iterations)}
+                entry = {"iteration": np.array(iterations), "dim": len(records[0].incumbent)}
                 for name in ("mean", "worst", "std", "seconds"):
                     entry[name] = np.array([by_iteration[i][name] for i in iterations], dtype=float)
                 entry["regret"] = np.array([math.nan if by_iteration[i].regret is None else by_iteration[i].regret
@@ -100,9 +103,10 @@ def summarize(out_dir: Union[str, Path]) -> Dict[str, Any]:
             entry["seconds_per_iteration"] = float(np.median([_seconds_per_iteration(e) for e in runs.values()]))
             entry["seconds_per_run"] = float(np.mean([e["seconds"][-1] for e in runs.values()]))
             entries[method] = entry
-        problems[problem] = {"label": known.get(problem, problem), "iteration": int(last), "reference": reference,
-                             "tested": tested, "methods": entries, "finals": finals}
-    pooled = _pooled(problems)
+        dim = next(iter(next(iter(methods.values())).values()))["dim"]
+        problems[problem] = {"label": known.get(problem, problem), "dim": dim, "iteration": int(last),
+                             "reference": reference, "tested": tested, "methods": entries, "finals": finals}
+    pooled = {group: _pooled({p: d for p, d in problems.items() if keep(d["dim"])}) for group, keep in _GROUPS.items()}
     for data in problems.values():
         del data["finals"]
     return {"problems": problems, "ranking": _ranking(problems), "pooled": pooled}
@@ -176,9 +180,11 @@ def write_table(summary: Dict[str, Any], path: Union[str, Path]) -> None:
     lines += ["## Mean rank over the problems (1: lowest regret, or highest mean where no regret is known)", "",
               "| method | mean rank | problems |", "|---|---|---|"]
     lines += [f"| {m} | {r['mean_rank']:.2f} | {r['problems']} |" for m, r in summary["ranking"].items()]
-    pooled = summary.get("pooled", {})
-    if pooled.get("reference"):
-        lines += ["", f"## Against {pooled['reference']}, pooled over every (problem, run) pair", "",
+    for group, pooled in summary.get("pooled", {}).items():
+        if not pooled.get("reference"):
+            continue
+        scope = "every problem" if group == "all" else f"the problems with {group}"
+        lines += ["", f"## Against {pooled['reference']}, pooled over every (problem, run) pair of {scope}", "",
                   "| method | wins | losses | ties | pairs | problems | sign test p |", "|---|---|---|---|---|---|---|"]
         lines += [f"| {m} | {c['wins']} | {c['losses']} | {c['ties']} | {c['pairs']} | {c['problems']} | "
                   f"{'n/a' if not math.isfinite(c['p_sign']) else format(c['p_sign'], '.3g')} |"

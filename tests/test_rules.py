@@ -3,13 +3,13 @@ import pytest
 import torch
 
 from ubotorch import PRESETS, BayesianOptimizer, LoopConfig
-from ubotorch.rules import AUTO_HIGH_DIM_RULE, AUTO_MAX_UT_DIM, QuasiMonteCarloTransform, make_rule, resolve_rule
-from ubotorch.unscented import UnscentedTransform
+from ubotorch.rules import AUTO_HIGH_DIM_RULE, AUTO_MAX_UT_DIM, make_rule, resolve_rule
+from ubotorch.unscented import SphericalCubatureTransform, UnscentedTransform
 
 
-@pytest.mark.parametrize("dim, expected", [(1, "ut"), (2, "ut"), (3, "ut"), (4, "qmc-32"), (6, "qmc-32"), (12, "qmc-32")])
+@pytest.mark.parametrize("dim, expected", [(1, "ut"), (2, "ut"), (3, "ut"), (4, "cubature"), (6, "cubature"), (12, "cubature")])
 def test_auto_is_the_unscented_transform_up_to_three_dimensions(dim, expected):
-    assert (AUTO_MAX_UT_DIM, AUTO_HIGH_DIM_RULE) == (3, "qmc-32")
+    assert (AUTO_MAX_UT_DIM, AUTO_HIGH_DIM_RULE) == (3, "cubature")
     assert resolve_rule("auto", dim) == expected
     assert resolve_rule("auto", dim, kappa=0.5) == "ut"  # a kappa asks for the unscented transform
     assert resolve_rule("gh-5", dim) == "gh-5" and resolve_rule("ut", dim) == "ut"
@@ -31,7 +31,7 @@ def test_default_loop_and_presets(dim):
     default = BayesianOptimizer(bounds, input_noise_std=0.05)
     paper = BayesianOptimizer(bounds, PRESETS["ubo"], input_noise_std=0.05)
     assert isinstance(paper.transform, UnscentedTransform)
-    assert isinstance(default.transform, UnscentedTransform if dim <= 3 else QuasiMonteCarloTransform)
+    assert isinstance(default.transform, UnscentedTransform if dim <= 3 else SphericalCubatureTransform)
     assert default.incumbent_transform is default.transform
     assert isinstance(BayesianOptimizer(bounds, input_noise_std=0.05, kappa=1.0).transform, UnscentedTransform)
 

@@ -80,7 +80,7 @@ class LoopConfig:
             then a local polish).
         rule: the acquisition's integration rule of the input noise (``ubotorch.rules.make_rule``):
             "auto" (the default, the robust study's recommendation: "ut" up to d = 3 or where
-            ``kappa`` is given, "qmc-32" from d = 4 on), "ut" (the unscented transform with
+            ``kappa`` is given, "cubature" from d = 4 on), "ut" (the unscented transform with
             ``kappa``, the paper and every preset), "cubature", "gh-N" (Gauss-Hermite, N nodes
             per axis), "qmc-N" or "mc-N" (N points).
         incumbent_rule: the unscented outcome's rule (the answer, ``incumbent="unscented"``), by

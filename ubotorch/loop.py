@@ -54,7 +54,7 @@ class BayesianOptimizer:
         config: the validated configuration.
         model: the current GP (None before the first fit); ``transform`` the acquisition's
             integration rule of the input noise in the unit cube (``config.rule``; by default the
-            unscented transform up to d = 3, QMC with 32 points above), ``incumbent_transform`` the unscented outcome's
+            unscented transform up to d = 3, spherical cubature above), ``incumbent_transform`` the unscented outcome's
             (``config.incumbent_rule``; the same object by default).
     """
 

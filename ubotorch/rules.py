@@ -5,8 +5,8 @@ A rule approximates E f(x + eps), eps ~ N(0, Sigma), by sum_i w_i f(x + o_i) (``
 ``LoopConfig.incumbent_rule`` take:
 
 - ``"auto"``: the library's default, the robust study's recommendation (README, ``results/robust``):
-  ``"ut"`` where d <= 3 or a kappa is given, ``"qmc-32"`` from d = 4 on, where kappa = 3 - d
-  gives the unscented transform's centre a negative weight (:func:`resolve_rule`);
+  ``"ut"`` where d <= 3 or a kappa is given, ``"cubature"`` (the UT with kappa = 0) from d = 4 on,
+  where kappa = 3 - d gives the unscented transform's centre a negative weight (:func:`resolve_rule`);
 - ``"ut"``: the unscented transform, 2d + 1 points (kappa = 3 - d unless given; the paper);
 - ``"cubature"``: third-degree spherical cubature, 2d points, weights 1 / (2d);
 - ``"gh-N"``: tensor Gauss-Hermite with N nodes per axis, N^d points (exact for polynomials
@@ -38,7 +38,7 @@ RULE_NAMES = ("auto", "ut", "cubature", "gh-N", "qmc-N", "mc-N")
 _PATTERN = re.compile(r"^(auto|ut|cubature)$|^(gh|qmc|mc)-([1-9][0-9]*)$")
 #: ``"auto"``: the unscented transform up to this dimension, :data:`AUTO_HIGH_DIM_RULE` above it.
 AUTO_MAX_UT_DIM = 3
-AUTO_HIGH_DIM_RULE = "qmc-32"
+AUTO_HIGH_DIM_RULE = "cubature"
 
 
 def resolve_rule(name: str, dim: int, kappa: Optional[float] = None) -> str:

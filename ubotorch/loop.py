@@ -20,14 +20,14 @@ from torch import Tensor, nn
 
 from .acquisition import Unscented, UnscentedOutcome, build_acquisition
 from .config import LoopConfig
-from .rules import resolve_rule
 from .design import latin_hypercube, sobol
 from .models import GP, Matern52Kernel, RBFKernel, fit_map, sample_hyperparameters
 from .optim import check_bounds, optimize_acquisition, optimize_acquisition_direct, raw_chunk_for
 from .records import EvaluationRecord, JsonLines
 from .result import Result
+from .rules import make_rule
 from .seeding import Stream, stream_seed
-from .unscented import IntegrationRule, UnscentedTransform
+from .unscented import IntegrationRule
 
 __all__ = ["BayesianOptimizer", "Result"]
 
@@ -79,17 +79,7 @@ class BayesianOptimizer:
         # Sigma points stay in the unit cube, as the evaluation protocol's perturbations do.
         self._unit_box = torch.stack([torch.zeros(self.dim), torch.ones(self.dim)]).double()
         box = self._unit_box if self.config.sigma_point_boundary == "reset" else None
-        if input_covariance is None:
-            self.transform = UnscentedTransform(self.dim, std=self.config.input_noise_std, kappa=self.config.kappa,
-                                                bounds=box)
-        elif isinstance(input_covariance, Tensor):
-            self.transform = UnscentedTransform(self.dim, covariance=input_covariance.double(), kappa=self.config.kappa,
-                                                bounds=box)
-        else:
-            self.transform = UnscentedTransform(self.dim, kappa=self.config.kappa, bounds=box,
-                                                covariance_fn=input_covariance)
-        if resolve_rule(self.config.rule, self.dim, self.config.kappa) != "ut":
-            self.transform = self._rule(self.config.rule, box, input_covariance)
+        self.transform = self._rule(self.config.rule, box, input_covariance)
         # The unscented outcome's rule (the answer): the acquisition's unless one is named.
         incumbent_rule = self.config.incumbent_rule
         self.incumbent_transform = (self.transform if incumbent_rule is None
@@ -297,8 +287,6 @@ class BayesianOptimizer:
 
     def _rule(self, name: str, box: Optional[Tensor], input_covariance) -> "IntegrationRule":
         """The integration rule ``name`` (``ubotorch.rules``) of the run's input noise."""
-        from .rules import make_rule
-
         if input_covariance is None:
             noise = dict(std=self.config.input_noise_std)
         elif isinstance(input_covariance, Tensor):

@@ -19,7 +19,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Any, Dict, List, Union
+from typing import Any, Dict, List, Tuple, Union
 
 import numpy as np
 
@@ -78,6 +78,7 @@ def summarize(out_dir: Union[str, Path]) -> Dict[str, Any]:
     curves = read_curves(out_dir)
     known = read_experiment(out_dir).get("problems", {})
     problems: Dict[str, Any] = {}
+    finals: Dict[str, Dict[str, Dict[int, float]]] = {}  # problem -> method -> run -> the tested figure
     for problem in [p for p in known if p in curves] + sorted(set(curves) - set(known)):
         methods = curves[problem]
         common = set.intersection(*[set(e["iteration"].tolist()) for runs in methods.values() for e in runs.values()])
@@ -88,46 +89,44 @@ def summarize(out_dir: Union[str, Path]) -> Dict[str, Any]:
         has_regret = all(np.isfinite(_at(e, "regret", last)) for runs in methods.values() for e in runs.values())
         tested = "regret" if has_regret else "mean"
         entries = {}
-        finals = {}
+        finals[problem] = {method: {i: _at(e, tested, last) for i, e in runs.items()} for method, runs in methods.items()}
         for method, runs in methods.items():
-            finals[method] = {i: _at(e, tested, last) for i, e in runs.items()}
             entry: Dict[str, Any] = {"runs": len(runs), "ci95": {}}
             for name in _FIGURES:
                 values = [_at(e, name, last) for e in runs.values()]
                 entry[name] = float(np.mean(values))
                 entry["ci95"][name] = list(confidence_interval(values))
             paired = sorted(set(runs) & set(methods[reference]))
-            entry["p_vs_reference"] = paired_tests([_at(methods[reference][i], tested, last) for i in paired],
-                                                   [_at(runs[i], tested, last) for i in paired])["wilcoxon"]
+            entry["p_vs_reference"] = paired_tests([finals[problem][reference][i] for i in paired],
+                                                   [finals[problem][method][i] for i in paired])["wilcoxon"]
             entry["pairs"] = len(paired)
             entry["seconds_per_iteration"] = float(np.median([_seconds_per_iteration(e) for e in runs.values()]))
             entry["seconds_per_run"] = float(np.mean([e["seconds"][-1] for e in runs.values()]))
             entries[method] = entry
         dim = next(iter(next(iter(methods.values())).values()))["dim"]
         problems[problem] = {"label": known.get(problem, problem), "dim": dim, "iteration": int(last),
-                             "reference": reference, "tested": tested, "methods": entries, "finals": finals}
-    pooled = {group: _pooled({p: d for p, d in problems.items() if keep(d["dim"])}) for group, keep in _GROUPS.items()}
-    for data in problems.values():
-        del data["finals"]
+                             "reference": reference, "tested": tested, "methods": entries}
+    pooled = {group: _pooled({p: (d["tested"], finals[p]) for p, d in problems.items() if keep(d["dim"])})
+              for group, keep in _GROUPS.items()}
     return {"problems": problems, "ranking": _ranking(problems), "pooled": pooled}
 
 
-def _pooled(problems: Dict[str, Any]) -> Dict[str, Any]:
+def _pooled(problems: Dict[str, Tuple[str, Dict[str, Dict[int, float]]]]) -> Dict[str, Any]:
     """Each method against the reference (the first of :data:`REFERENCES` run everywhere), over
-    every (problem, run) pair: ``{"reference", "methods": {method: {"wins", "losses", "ties",
+    every (problem, run) pair of ``{problem: (tested figure, {method: {run: value}})}``: ``{"reference", "methods": {method: {"wins", "losses", "ties",
     "pairs", "problems", "p_sign"}}}``; a win is a lower regret (a higher mean where no regret is
     known) than the reference's answer of the same run."""
     from scipy import stats
 
-    everywhere = [m for m in REFERENCES if all(m in data["finals"] for data in problems.values())]
+    everywhere = [m for m in REFERENCES if all(m in values for _, values in problems.values())]
     if not problems or not everywhere:
         return {"reference": None, "methods": {}}
     reference = everywhere[0]
     counts: Dict[str, Dict[str, int]] = {}
-    for data in problems.values():
-        sign = 1.0 if _HIGHER[data["tested"]] else -1.0
-        base = data["finals"][reference]
-        for method, runs in data["finals"].items():
+    for tested, values in problems.values():
+        sign = 1.0 if _HIGHER[tested] else -1.0
+        base = values[reference]
+        for method, runs in values.items():
             if method == reference:
                 continue
             entry = counts.setdefault(method, {"wins": 0, "losses": 0, "ties": 0, "pairs": 0, "problems": 0})

@@ -89,6 +89,18 @@ def test_overview_tables_repeat_the_summary(results):
         assert rows[method] == [f"{counts['wins']}–{counts['losses']}{ties}, {counts['p_sign']:.2g}"] * 2
 
 
+def test_reproduce_report_writes_the_study_report(results, tmp_path, capsys):
+    # `ubotorch reproduce report DIR` on a robust folder rewrites its regret tables, not the paper's
+    # BO / UBO table (which has no rows for the robust methods)
+    out = tmp_path / "copy"
+    shutil.copytree(results / "runs", out / "runs")
+    shutil.copy(results / "experiment.json", out)
+    assert cli_main(["reproduce", "report", str(out)]) == 0
+    for name in ("table.md", "summary.json"):
+        assert (out / name).read_text() == (results / name).read_text()
+    assert "Overview: the final answer's regret" in capsys.readouterr().out
+
+
 def test_same_initial_designs_and_regret_every_iteration(results):
     protocol = ROBUST_SMOKE["branin"]
     n_init = protocol.loop["n_init"]

@@ -78,7 +78,8 @@ class Study:
         suites: ``--suite`` name -> protocols, for a study with more than one (the first is
             the default and is ``protocols``); None: no ``--suite`` option.
         report: ``"module:function"`` writing the study's report, ``function(out_dir)``, instead
-            of ``report.make_report`` (None).
+            of ``report.make_report`` (None); it returns its summary, with a ``"problems"``
+            mapping. ``ubotorch reproduce report`` finds it by ``factory``.
     """
 
     name: str

@@ -11,11 +11,13 @@ problems: synthetic functions or grasp objects) and writes
   a 95% band, BO vs UBO;
 - ``DIR/summary.json``: the table's numbers, p-values and the wall time of the runs.
 
-A study's own figures (Figure 2, Figure 5) are drawn by its module (``synthetic``, ``grasp``).
+A study's own figures (Figure 2, Figure 5) are drawn by its module (``synthetic``, ``grasp``). A
+folder of a study with its own report (``ubotorch reproduce robust``) gets that report instead.
 """
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import math
 from pathlib import Path
@@ -25,7 +27,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from scipy import stats
 
-from .protocols import PAPER_TABLE1
+from .protocols import PAPER_TABLE1, STUDIES
 from .runs import FIGURES, FinishedRun, finished_runs, read_experiment
 
 __all__ = [
@@ -35,6 +37,7 @@ __all__ = [
     "write_table",
     "plot_problem",
     "make_report",
+    "study_report",
     "configure_parser",
     "main",
 ]
@@ -241,13 +244,38 @@ def _without_nan(value: Any) -> Any:
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
     """Options of ``ubotorch reproduce report``."""
-    parser.add_argument("dir", help="experiment folder written by `ubotorch reproduce synthetic|grasp`")
+    parser.add_argument("dir", help="experiment folder written by `ubotorch reproduce <study>`")
+
+
+def study_report(out_dir: Union[str, Path]) -> Optional[str]:
+    """The ``"module:function"`` of the study report that ``out_dir``'s runs call for, or None.
+
+    A study with a report of its own (``Study.report``: the robust study's regret tables) is
+    recognised by the problem factory in its run files' spec lines; None means this module's
+    :func:`make_report` (the paper's BO / UBO table), also for a folder without runs.
+    """
+    reports = {study.factory: study.report for study in STUDIES.values()}
+    for path in sorted((Path(out_dir) / "runs").glob("*.jsonl")):
+        if path.name.endswith(".loop.jsonl"):
+            continue
+        with path.open() as lines:
+            first = lines.readline()
+        try:
+            return reports.get(json.loads(first)["spec"]["factory"])
+        except (ValueError, KeyError, TypeError):  # a spec line cut off by a crash: ask the next file
+            continue
+    return None
 
 
 def main(args: argparse.Namespace) -> int:
-    """Write the report of ``args.dir``; 1 if it holds no finished run."""
-    summary = make_report(args.dir)
-    problems = [p for p in summary if p not in _META_KEYS]
+    """Write the report of ``args.dir`` (its study's own where it has one); 1 if it holds no finished run."""
+    report = study_report(args.dir)
+    if report is None:
+        summary = make_report(args.dir)
+        problems = [p for p in summary if p not in _META_KEYS]
+    else:
+        module, function = report.split(":")
+        problems = list(getattr(importlib.import_module(module), function)(args.dir)["problems"])
     if not problems:
         print(f"no finished runs under {args.dir}/runs")
         return 1

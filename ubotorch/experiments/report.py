@@ -17,7 +17,6 @@ folder of a study with its own report (``ubotorch reproduce robust``) gets that 
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import math
 from pathlib import Path
@@ -28,7 +27,10 @@ from matplotlib.figure import Figure
 from scipy import stats
 
 from .protocols import PAPER_TABLE1, STUDIES
+from ubotorch.records import JsonLines
+
 from .runs import FIGURES, FinishedRun, finished_runs, read_experiment
+from .spec import load_function
 
 __all__ = [
     "confidence_interval",
@@ -38,6 +40,7 @@ __all__ = [
     "plot_problem",
     "make_report",
     "study_report",
+    "write_report",
     "configure_parser",
     "main",
 ]
@@ -256,26 +259,26 @@ def study_report(out_dir: Union[str, Path]) -> Optional[str]:
     """
     reports = {study.factory: study.report for study in STUDIES.values()}
     for path in sorted((Path(out_dir) / "runs").glob("*.jsonl")):
-        if path.name.endswith(".loop.jsonl"):
-            continue
-        with path.open() as lines:
-            first = lines.readline()
-        try:
-            return reports.get(json.loads(first)["spec"]["factory"])
-        except (ValueError, KeyError, TypeError):  # a spec line cut off by a crash: ask the next file
-            continue
+        records = [] if path.name.endswith(".loop.jsonl") else JsonLines(path).read_raw()
+        if records and "spec" in records[0]:  # no records: a spec line cut off by a crash
+            return reports.get(records[0]["spec"].get("factory"))
     return None
+
+
+def write_report(out_dir: Union[str, Path], report: Optional[str] = None) -> List[str]:
+    """Write the report ``report`` names (a ``Study.report``), else :func:`make_report`'s.
+
+    Returns:
+        The problems it covers.
+    """
+    if report is None:
+        return [p for p in make_report(out_dir) if p not in _META_KEYS]
+    return list(load_function(report)(out_dir)["problems"])
 
 
 def main(args: argparse.Namespace) -> int:
     """Write the report of ``args.dir`` (its study's own where it has one); 1 if it holds no finished run."""
-    report = study_report(args.dir)
-    if report is None:
-        summary = make_report(args.dir)
-        problems = [p for p in summary if p not in _META_KEYS]
-    else:
-        module, function = report.split(":")
-        problems = list(getattr(importlib.import_module(module), function)(args.dir)["problems"])
+    problems = write_report(args.dir, study_report(args.dir))
     if not problems:
         print(f"no finished runs under {args.dir}/runs")
         return 1

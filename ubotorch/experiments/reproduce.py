@@ -6,7 +6,6 @@ the study is picked by ``args.study`` (set by the command line's table).
 from __future__ import annotations
 
 import argparse
-import importlib
 
 from .methods import missing_requirements
 from .protocols import STUDIES
@@ -56,9 +55,9 @@ def _check(args: argparse.Namespace) -> None:
 def main(args: argparse.Namespace) -> int:
     """Run (or resume) the study's runs, then write the report; 1 if any run failed."""
     _check(args)
-    from .report import make_report
+    from .report import write_report
     from .runner import run_all
-    from .spec import make_specs
+    from .spec import load_function, make_specs
 
     study = STUDIES[args.study]
     protocols = study.protocols if args.suite is None else study.suites[args.suite]
@@ -83,14 +82,7 @@ def main(args: argparse.Namespace) -> int:
     if failed:
         print(f"{len(failed)} run(s) failed (see their run files; rerun to resume): {', '.join(failed)}")
     if not args.no_report:
-        if study.report is None:
-            make_report(args.out)
-        else:
-            module, function = study.report.split(":")
-            getattr(importlib.import_module(module), function)(args.out)
-        written = []
-        if study.figures is not None:
-            module, function = study.figures.split(":")
-            written = getattr(importlib.import_module(module), function)(args.out, args)
+        write_report(args.out, study.report)
+        written = [] if study.figures is None else load_function(study.figures)(args.out, args)
         print(f"report written to {args.out}/table.md; figures: {', '.join(p.name for p in written) or 'none'}")
     return 1 if failed else 0

@@ -4,7 +4,8 @@ Reads the finished runs of ``DIR/runs`` (``ubotorch.experiments.runs``) and writ
 
 - ``DIR/table.md``: an overview (the final answer's regret, or mean, per problem for the paper's
   UBO, every rule and BoTorch's methods, and the pooled wins and losses per group); then per
-  problem, per method at the last common iteration, the mean over runs of the answer's mean / worst / std under the noise and its regret against the robust optimum, each
+  problem, per method at the last common iteration, the mean over runs of the answer's mean /
+  worst / std under the noise and its regret against the robust optimum, each
   ± the half-width of the 95% Student-t interval; the two-sided Wilcoxon signed-rank p-value of
   the regret (the mean where no regret is known) against the reference method (the paper's UBO,
   ``ubo-mcmc``, else ``ubo-map``), runs paired by index (same initial design, same robustness

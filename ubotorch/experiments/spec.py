@@ -19,7 +19,7 @@ from ubotorch.seeding import derive_seed
 from .methods import method_names, method_preset
 from .protocols import Protocol
 
-__all__ = ["Problem", "RunSpec", "load_problem", "make_specs"]
+__all__ = ["Problem", "RunSpec", "load_function", "load_problem", "make_specs"]
 
 # Loop options a run file's spec line stores as fields of their own; the others that differ
 # from the method's preset go to its ``loop_options`` (the layout of the committed run files).
@@ -147,10 +147,15 @@ class RunSpec:
 
 
 @functools.lru_cache(maxsize=None)
+def load_function(path: str) -> Callable[..., Any]:
+    """The function a ``"module:function"`` string names (a factory, a study's report or figures)."""
+    module_name, function_name = path.split(":", 1)
+    return getattr(importlib.import_module(module_name), function_name)
+
+
 def load_problem(factory: str, name: str) -> Problem:
     """Build (once per process) the problem ``name`` with ``factory`` (``"module:function"``)."""
-    module_name, function_name = factory.split(":", 1)
-    problem = getattr(importlib.import_module(module_name), function_name)(name)
+    problem = load_function(factory)(name)
     if not isinstance(problem, Problem):
         raise TypeError(f"{factory}({name!r}) must return a Problem, got {type(problem).__name__}")
     return problem

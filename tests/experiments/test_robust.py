@@ -9,7 +9,7 @@ from ubotorch import PRESETS, BayesianOptimizer
 from ubotorch.experiments.cli import main as cli_main
 from ubotorch.experiments.methods import METHODS, method_preset
 from ubotorch.experiments.protocols import ROBUST, ROBUST_SMOKE, STUDIES
-from ubotorch.experiments.robust_report import read_curves
+from ubotorch.experiments.robust_report import read_curves, summarize, write_table
 from ubotorch.experiments.spec import RunSpec, make_specs
 from ubotorch.records import JsonLines, RobustnessRecord, parse_record
 from ubotorch.unscented import UnscentedTransform
@@ -87,6 +87,25 @@ def test_overview_tables_repeat_the_summary(results):
     for method, counts in summary["pooled"]["all"]["methods"].items():
         ties = f" ({counts['ties']})" if counts["ties"] else ""
         assert rows[method] == [f"{counts['wins']}–{counts['losses']}{ties}, {counts['p_sign']:.2g}"] * 2
+
+
+def test_head_to_head_counts_each_pair_on_the_shared_runs(results, tmp_path):
+    pairs = [("bo-map", "ubo-qmc-map"), ("ubo-qmc-map", "bo-map"), ("bo-map", "not-run")]
+    summary = summarize(results, head_to_head=pairs)
+    curves = read_curves(results)
+    gains = [curves[p]["ubo-qmc-map"][i]["regret"][-1] - curves[p]["bo-map"][i]["regret"][-1]
+             for p in ("peak1", "branin") for i in range(2)]
+    forward, backward = (summary["head_to_head"]["all"][f"{m} vs {a}"] for m, a in pairs[:2])
+    assert (forward["wins"], forward["losses"], forward["ties"]) == (sum(g > 0 for g in gains), sum(g < 0 for g in gains),
+                                                                     sum(g == 0 for g in gains))
+    assert (backward["wins"], backward["losses"]) == (forward["losses"], forward["wins"])
+    assert forward["pairs"] == 4 and forward["problems"] == 2 and forward["p_sign"] == pytest.approx(backward["p_sign"])
+    assert "bo-map vs not-run" not in summary["head_to_head"]["all"] and not summary["head_to_head"]["d >= 4"]
+    write_table(summary, tmp_path / "table.md")
+    rows = _table_rows((tmp_path / "table.md").read_text(), "Head to head")
+    ties = f" ({forward['ties']})" if forward["ties"] else ""
+    assert rows["bo-map vs ubo-qmc-map"][0] == f"{forward['wins']}–{forward['losses']}{ties}, {forward['p_sign']:.2g}"
+    assert rows["bo-map vs ubo-qmc-map"][2] == "—"  # no d >= 4 problem in the smoke suite
 
 
 def test_reproduce_report_writes_the_study_report(results, tmp_path, capsys):

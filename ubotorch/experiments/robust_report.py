@@ -12,7 +12,8 @@ Reads the finished runs of ``DIR/runs`` (``ubotorch.experiments.runs``) and writ
   perturbations); and the wall time per iteration (median over runs). Then the mean rank of
   each method over the problems (rank 1: the lowest mean regret, or highest mean), and, pooled
   over every (problem, run) pair, how often each method's answer beats the reference's, with the
-  two-sided sign test (scale-free, so problems of any range pool);
+  two-sided sign test (scale-free, so problems of any range pool), and the same counts for the
+  pairs of :data:`HEAD_TO_HEAD` (cubature against QMC-32, plain BO against cubature, ...);
 - ``DIR/<problem>_iterations.png``: regret (or mean), worst and wall time against the iteration;
 - ``DIR/summary.json``: the numbers.
 """
@@ -21,7 +22,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Any, Dict, List, Tuple, Union
+from typing import Any, Dict, List, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -30,7 +31,7 @@ from ubotorch.records import JsonLines, RobustnessRecord
 from .report import _without_nan, confidence_interval, paired_tests
 from .runs import finished_runs, read_experiment
 
-__all__ = ["REFERENCES", "make_report", "read_curves", "summarize"]
+__all__ = ["HEAD_TO_HEAD", "REFERENCES", "make_report", "read_curves", "summarize"]
 
 #: The reference of the paired tests: the first of these that ran on the problem.
 REFERENCES = ("ubo-mcmc", "ubo-map", "ubo")
@@ -44,6 +45,13 @@ _GROUPS = {"all": lambda d: True, "d <= 3": lambda d: d <= 3, "d >= 4": lambda d
 _OVERVIEW = ("bo", "ubo", "ubo-sc", "ubo-gh", "ubo-qmc", "ubo-incqmc")
 _OVERVIEW_BOTORCH = ("botorch-exp-32", "botorch-var-32", "botorch-exp-2d1", "botorch-var-2d1", "botorch-exp-2d1-mcmc",
                      "botorch-var-2d1-mcmc")
+#: The head-to-head comparisons besides the reference's (``(method, against)``), the ones the
+#: recommended default and the README's reading rest on: cubature against QMC-32 from d = 4, plain
+#: BO against cubature, n_w = 32 against 2d+1, and BoTorch's fully Bayesian GP against its MAP fit.
+HEAD_TO_HEAD = (("ubo-sc-mcmc", "ubo-qmc-mcmc"), ("ubo-sc-map", "ubo-qmc-map"), ("bo-mcmc", "ubo-sc-mcmc"),
+                ("ubo-map", "ubo-mcmc"), ("botorch-exp-32", "botorch-exp-2d1"), ("botorch-var-32", "botorch-var-2d1"),
+                ("botorch-exp-2d1-mcmc", "botorch-exp-2d1"), ("botorch-var-2d1-mcmc", "botorch-var-2d1"),
+                ("botorch-var-2d1-mcmc", "botorch-exp-2d1-mcmc"))
 
 
 def read_curves(out_dir: Union[str, Path]) -> Dict[str, Dict[str, Dict[int, Dict[str, np.ndarray]]]]:
@@ -80,8 +88,15 @@ def _seconds_per_iteration(entry: Dict[str, np.ndarray]) -> float:
     return float((seconds[-1] - seconds[0]) / (iterations[-1] - iterations[0]))
 
 
-def summarize(out_dir: Union[str, Path]) -> Dict[str, Any]:
-    """The report's numbers: ``{"problems": {problem: {...}}, "ranking": {method: {...}}}``."""
+def summarize(out_dir: Union[str, Path], head_to_head: Sequence[Tuple[str, str]] = HEAD_TO_HEAD) -> Dict[str, Any]:
+    """The report's numbers: ``{"problems": {problem: {...}}, "ranking": {method: {...}}, "pooled":
+    {group: {...}}, "head_to_head": {group: {"method vs against": counts}}}``.
+
+    Args:
+        out_dir: the study's folder (``DIR/runs`` holds the runs).
+        head_to_head: ``(method, against)`` pairs counted like the pooled comparison; pairs that
+            share no (problem, run) are left out.
+    """
     curves = read_curves(out_dir)
     known = read_experiment(out_dir).get("problems", {})
     problems: Dict[str, Any] = {}
@@ -113,41 +128,53 @@ def summarize(out_dir: Union[str, Path]) -> Dict[str, Any]:
         dim = next(iter(next(iter(methods.values())).values()))["dim"]
         problems[problem] = {"label": known.get(problem, problem), "dim": dim, "iteration": int(last),
                              "reference": reference, "tested": tested, "methods": entries}
-    pooled = {group: _pooled({p: (d["tested"], finals[p]) for p, d in problems.items() if keep(d["dim"])})
-              for group, keep in _GROUPS.items()}
-    return {"problems": problems, "ranking": _ranking(problems), "pooled": pooled}
+    grouped = {group: {p: (d["tested"], finals[p]) for p, d in problems.items() if keep(d["dim"])}
+               for group, keep in _GROUPS.items()}
+    return {"problems": problems, "ranking": _ranking(problems),
+            "pooled": {group: _pooled(values) for group, values in grouped.items()},
+            "head_to_head": {group: _head_to_head(values, head_to_head) for group, values in grouped.items()}}
+
+
+def _wins(problems: Dict[str, Tuple[str, Dict[str, Dict[int, float]]]], method: str, against: str) -> Dict[str, Any]:
+    """``method`` against ``against`` over every (problem, run) pair both ran, of ``{problem:
+    (tested figure, {method: {run: value}})}``: ``{"wins", "losses", "ties", "pairs", "problems",
+    "p_sign"}``; a win is a lower regret (a higher mean where no regret is known) on the same run."""
+    from scipy import stats
+
+    entry = {"wins": 0, "losses": 0, "ties": 0, "pairs": 0, "problems": 0}
+    for tested, values in problems.values():
+        if method not in values or against not in values:
+            continue
+        sign = 1.0 if _HIGHER[tested] else -1.0
+        paired = sorted(set(values[method]) & set(values[against]))
+        entry["problems"] += bool(paired)
+        for i in paired:
+            gain = sign * (values[method][i] - values[against][i])
+            entry["pairs"] += 1
+            entry["wins" if gain > 0 else "losses" if gain < 0 else "ties"] += 1
+    decided = entry["wins"] + entry["losses"]
+    entry["p_sign"] = float(stats.binomtest(entry["wins"], decided).pvalue) if decided else math.nan
+    return entry
 
 
 def _pooled(problems: Dict[str, Tuple[str, Dict[str, Dict[int, float]]]]) -> Dict[str, Any]:
-    """Each method against the reference (the first of :data:`REFERENCES` run everywhere), over
-    every (problem, run) pair of ``{problem: (tested figure, {method: {run: value}})}``: ``{"reference", "methods": {method: {"wins", "losses", "ties",
-    "pairs", "problems", "p_sign"}}}``; a win is a lower regret (a higher mean where no regret is
-    known) than the reference's answer of the same run."""
-    from scipy import stats
-
+    """Each method against the reference (the first of :data:`REFERENCES` run everywhere), by
+    :func:`_wins`: ``{"reference", "methods": {method: counts}}``, best net wins first."""
     everywhere = [m for m in REFERENCES if all(m in values for _, values in problems.values())]
     if not problems or not everywhere:
         return {"reference": None, "methods": {}}
     reference = everywhere[0]
-    counts: Dict[str, Dict[str, int]] = {}
-    for tested, values in problems.values():
-        sign = 1.0 if _HIGHER[tested] else -1.0
-        base = values[reference]
-        for method, runs in values.items():
-            if method == reference:
-                continue
-            entry = counts.setdefault(method, {"wins": 0, "losses": 0, "ties": 0, "pairs": 0, "problems": 0})
-            paired = sorted(set(runs) & set(base))
-            entry["problems"] += bool(paired)
-            for i in paired:
-                gain = sign * (runs[i] - base[i])
-                entry["pairs"] += 1
-                entry["wins" if gain > 0 else "losses" if gain < 0 else "ties"] += 1
-    for entry in counts.values():
-        decided = entry["wins"] + entry["losses"]
-        entry["p_sign"] = float(stats.binomtest(entry["wins"], decided).pvalue) if decided else math.nan
+    methods = dict.fromkeys(m for _, values in problems.values() for m in values if m != reference)
+    counts = {m: _wins(problems, m, reference) for m in methods}
     order = sorted(counts, key=lambda m: -(counts[m]["wins"] - counts[m]["losses"]) / max(counts[m]["pairs"], 1))
     return {"reference": reference, "methods": {m: counts[m] for m in order}}
+
+
+def _head_to_head(problems: Dict[str, Tuple[str, Dict[str, Dict[int, float]]]],
+                  pairs: Sequence[Tuple[str, str]]) -> Dict[str, Dict[str, Any]]:
+    """``{"method vs against": counts}`` for the ``pairs`` that share at least one (problem, run)."""
+    counts = {f"{m} vs {a}": _wins(problems, m, a) for m, a in pairs}
+    return {k: c for k, c in counts.items() if c["pairs"]}
 
 
 def _ranking(problems: Dict[str, Any]) -> Dict[str, Any]:
@@ -202,27 +229,33 @@ def _overview(summary: Dict[str, Any]) -> List[str]:
     return lines
 
 
-def _pooled_overview(summary: Dict[str, Any]) -> List[str]:
-    """One row per method: wins–losses (ties), sign-test p against the reference, per group."""
-    groups = {g: p for g, p in summary.get("pooled", {}).items() if p.get("reference")}
-    if not groups:
-        return []
-    reference = next(iter(groups.values()))["reference"]
-    methods = list(dict.fromkeys(m for p in groups.values() for m in p["methods"]))
-    lines = [f"| against {reference} | " + " | ".join(f"{g}: wins–losses (ties), p" for g in groups) + " |",
+def _counts_table(title: str, groups: Dict[str, Dict[str, Dict[str, Any]]]) -> List[str]:
+    """One row per compared method (or pair): wins–losses (ties), sign-test p, one column per group
+    of ``{group: {row: counts}}``."""
+    rows = list(dict.fromkeys(r for counts in groups.values() for r in counts))
+    lines = [f"| {title} | " + " | ".join(f"{g}: wins–losses (ties), p" for g in groups) + " |",
              "|---" * (len(groups) + 1) + "|"]
-    for method in methods:
+    for row in rows:
         cells = []
-        for pooled in groups.values():
-            c = pooled["methods"].get(method)
+        for counts in groups.values():
+            c = counts.get(row)
             if c is None or not c["pairs"]:
                 cells.append("—")
                 continue
             ties = f" ({c['ties']})" if c["ties"] else ""
             p = "n/a" if not math.isfinite(c["p_sign"]) else format(c["p_sign"], ".2g")
             cells.append(f"{c['wins']}–{c['losses']}{ties}, {p}")
-        lines.append("| " + " | ".join([method, *cells]) + " |")
+        lines.append("| " + " | ".join([row, *cells]) + " |")
     return lines
+
+
+def _pooled_overview(summary: Dict[str, Any]) -> List[str]:
+    """One row per method against the reference, per group (:func:`_counts_table`)."""
+    groups = {g: p for g, p in summary.get("pooled", {}).items() if p.get("reference")}
+    if not groups:
+        return []
+    reference = next(iter(groups.values()))["reference"]
+    return _counts_table(f"against {reference}", {g: p["methods"] for g, p in groups.items()})
 
 
 def write_table(summary: Dict[str, Any], path: Union[str, Path]) -> None:
@@ -233,6 +266,10 @@ def write_table(summary: Dict[str, Any], path: Union[str, Path]) -> None:
     pooled = _pooled_overview(summary)
     if pooled:
         lines += ["## Overview: pooled wins and losses (sign test)", "", *pooled, ""]
+    head_to_head = summary.get("head_to_head", {})
+    if any(head_to_head.values()):
+        lines += ["## Head to head: the first method against the second, pooled like the overview (sign test)", "",
+                  *_counts_table("method vs against", head_to_head), ""]
     for problem, data in summary["problems"].items():
         lines += [f"## {data['label']} (iteration {data['iteration']}; p: Wilcoxon on {data['tested']} "
                   f"vs {data['reference']})", "",

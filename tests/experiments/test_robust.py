@@ -173,7 +173,7 @@ def test_standard_suite_table():
     methods = ROBUST["peak2"].methods
     for name in ("bo-map", "bo-mcmc", "ubo-map", "ubo-mcmc", "ubo-sc-mcmc", "ubo-gh-map", "ubo-qmc-mcmc",
                  "ubo-incqmc-map", "botorch-exp-32", "botorch-exp-2d1", "botorch-var-32", "botorch-var-2d1",
-                 "botorch-exp-2d1-mcmc", "botorch-var-2d1-mcmc"):
+                 "botorch-exp-2d1-mcmc", "botorch-var-2d1-mcmc", "botorch-exp-32-mcmc", "botorch-var-32-mcmc"):
         assert name in methods
     assert "ubo-gh-map" not in ROBUST["hartmann6"].methods  # 5^6 points: Gauss-Hermite only for d <= 3
     specs = make_specs(ROBUST, STUDIES["robust"].factory, ["peak1"], 1)

@@ -185,7 +185,7 @@ BEYOND: Dict[str, Protocol] = {
 _HYPERS = ("map", "mcmc")
 _RULES = ("ubo", "ubo-sc", "ubo-qmc", "ubo-incqmc", "ubo-sc-incqmc")
 _BOTORCH = ("botorch-exp-32", "botorch-exp-2d1", "botorch-var-32", "botorch-var-2d1", "botorch-exp-2d1-mcmc",
-            "botorch-var-2d1-mcmc")
+            "botorch-var-2d1-mcmc", "botorch-exp-32-mcmc", "botorch-var-32-mcmc")
 
 
 def _robust_methods(dim: int) -> Tuple[str, ...]:

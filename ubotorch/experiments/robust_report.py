@@ -44,14 +44,15 @@ _GROUPS = {"all": lambda d: True, "d <= 3": lambda d: d <= 3, "d >= 4": lambda d
 #: (else MAP), and BoTorch's.
 _OVERVIEW = ("bo", "ubo", "ubo-sc", "ubo-gh", "ubo-qmc", "ubo-incqmc")
 _OVERVIEW_BOTORCH = ("botorch-exp-32", "botorch-var-32", "botorch-exp-2d1", "botorch-var-2d1", "botorch-exp-2d1-mcmc",
-                     "botorch-var-2d1-mcmc")
+                     "botorch-var-2d1-mcmc", "botorch-exp-32-mcmc", "botorch-var-32-mcmc")
 #: The head-to-head comparisons besides the reference's (``(method, against)``), the ones the
 #: recommended default and the README's reading rest on: cubature against QMC-32 from d = 4, plain
 #: BO against cubature, n_w = 32 against 2d+1, and BoTorch's fully Bayesian GP against its MAP fit.
 HEAD_TO_HEAD = (("ubo-sc-mcmc", "ubo-qmc-mcmc"), ("ubo-sc-map", "ubo-qmc-map"), ("bo-mcmc", "ubo-sc-mcmc"),
                 ("ubo-map", "ubo-mcmc"), ("botorch-exp-32", "botorch-exp-2d1"), ("botorch-var-32", "botorch-var-2d1"),
                 ("botorch-exp-2d1-mcmc", "botorch-exp-2d1"), ("botorch-var-2d1-mcmc", "botorch-var-2d1"),
-                ("botorch-var-2d1-mcmc", "botorch-exp-2d1-mcmc"))
+                ("botorch-var-2d1-mcmc", "botorch-exp-2d1-mcmc"), ("botorch-exp-32-mcmc", "botorch-exp-32"),
+                ("botorch-var-32-mcmc", "botorch-var-32"))
 
 
 def read_curves(out_dir: Union[str, Path]) -> Dict[str, Dict[str, Dict[int, Dict[str, np.ndarray]]]]:

@@ -5,18 +5,36 @@ import torch
 pytest.importorskip("botorch")
 
 from ubotorch import PRESETS  # noqa: E402
-from ubotorch.experiments.botorch_loop import INIT_BATCH_LIMIT, BoTorchRobustLoop  # noqa: E402
+from ubotorch.experiments.botorch_loop import (  # noqa: E402
+    GRADIENT_BATCH_LIMIT,
+    INIT_BATCH_LIMIT,
+    BoTorchRobustLoop,
+)
 
 
-def test_the_raw_candidates_are_scored_in_chunks(monkeypatch):
+def test_the_raw_candidates_and_the_restarts_are_taken_in_chunks(monkeypatch):
     # qNEI over all 512 raw candidates at once held a joint posterior of n_w perturbations of every
-    # baseline point per candidate: 16 GB at n = 45 (RKHS, n_w = 32). The chunk bounds it.
+    # baseline point per candidate: 16 GB at n = 45 (RKHS, n_w = 32). The chunks bound it.
     import botorch.optim
+
+    from ubotorch.botorch import BatchwiseAcquisition
 
     seen = {}
 
-    def fake_optimize_acqf(acquisition, bounds, q, num_restarts, raw_samples, options=None, **kwargs):
+    def fake_optimize_acqf(acquisition, bounds, q, num_restarts, raw_samples, options=None, gen_candidates=None,
+                           **kwargs):
         seen.update(options or {}, num_restarts=num_restarts, raw_samples=raw_samples)
+        # the optimiser's generator sees the acquisition wrapped, one restart at a time
+        starts = torch.rand(3, 1, bounds.shape[1], dtype=torch.float64)
+        wrapped = {}
+
+        def fake_scipy(initial_conditions, acquisition_function, **options):
+            wrapped["acquisition"] = acquisition_function
+            return initial_conditions, acquisition_function(initial_conditions)
+
+        monkeypatch.setattr("botorch.generation.gen.gen_candidates_scipy", fake_scipy)
+        gen_candidates(starts, acquisition, lower_bounds=bounds[0], upper_bounds=bounds[1])
+        seen["wrapped"] = wrapped["acquisition"]
         return torch.full((1, bounds.shape[1]), 0.5, dtype=torch.float64), torch.zeros(())
 
     monkeypatch.setattr(botorch.optim, "optimize_acqf", fake_optimize_acqf)
@@ -27,6 +45,8 @@ def test_the_raw_candidates_are_scored_in_chunks(monkeypatch):
         loop.tell(x, float(-(x**2).sum()))
     assert loop.ask().tolist() == [1.0, 0.5]  # the fake's unit-cube 0.5, in user units
     assert seen["init_batch_limit"] == INIT_BATCH_LIMIT < config.raw_samples
+    assert isinstance(seen["wrapped"], BatchwiseAcquisition)
+    assert seen["wrapped"].batch_limit == GRADIENT_BATCH_LIMIT < config.num_restarts
     assert (seen["num_restarts"], seen["raw_samples"]) == (config.num_restarts, config.raw_samples)
 
 

@@ -15,12 +15,17 @@ an objective over the P points:
   input noise). The two differ: (g - f*)^+ <= sum_i w_i (f(x_i) - f*)^+ for weights >= 0.
 - ``WeightedVaR`` / ``WeightedCVaR``: risk measures over the sigma points with the rule's
   weights as probabilities (positive parts only, see their docstrings).
+
+``BatchwiseAcquisition`` scores and differentiates a few candidates at a time, so that the
+optimiser's restarts never hold their joint posteriors at once (memory, not numerics).
 """
+from .batchwise import BatchwiseAcquisition
 from .models import BoTorchModel
 from .risk_measures import Improvement, UnscentedExpectation, WeightedCVaR, WeightedVaR
 from .transforms import SigmaPointPerturbation
 
 __all__ = [
+    "BatchwiseAcquisition",
     "BoTorchModel",
     "Improvement",
     "SigmaPointPerturbation",

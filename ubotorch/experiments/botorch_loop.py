@@ -8,7 +8,9 @@ fully Bayesian ``FullyBayesianSingleTaskGP`` instead, its Matern prior sampled b
 settings of BoTorch's SAASBO tutorial, 256 warm-up steps, 128 samples, every 16th kept, and the
 acquisition averaged over the 8 models), then ``optimize_acqf`` of
 ``qNoisyExpectedImprovement`` with the risk measure ``Expectation(n_w)`` or ``VaR(alpha, n_w)``
-as its objective (128 Sobol samples, ``prune_baseline=True``). The answer after every evaluation
+as its objective (128 Sobol samples, ``prune_baseline=True``; for memory, the raw candidates
+scored 4 at a time and the restarts differentiated one at a time, ``BatchwiseAcquisition``: the
+same values, the same gradients to rounding). The answer after every evaluation
 is the evaluated point with the best risk measure of the posterior mean, rho(mu(x + w_1..n_w))
 (fully Bayesian: of the mean over the sampled models).
 
@@ -16,8 +18,10 @@ is the evaluated point with the best risk measure of the posterior mean, rho(mu(
 ``run(objective, n_iter, progress, callback)``, a JSON-lines log of ``EvaluationRecord``s and
 ``resume``. The initial design is ubotorch's (the same Latin hypercube for the same seed), and every
 random choice is seeded by (seed, evaluation, stream), so a resumed run continues with the
-proposals of an uninterrupted one, to about 1e-8 (BoTorch's fit and optimiser are not bit for
-bit the same across process histories; ubotorch's own loop is).
+proposals of an uninterrupted one, up to rounding: BoTorch's fit and optimiser are not bit for
+bit the same across process histories (ubotorch's own loop is), and where qNEI has several
+optima a rounding difference can pick another (the 2-D peak's n_w = 32 fully Bayesian VaR run,
+resumed at its 60th evaluation, proposed a point 0.68 from the one it had).
 """
 from __future__ import annotations
 
@@ -36,10 +40,15 @@ from ubotorch.records import EvaluationRecord, JsonLines
 from ubotorch.result import Result
 from ubotorch.seeding import Stream, stream_seed
 
-__all__ = ["BoTorchRobustLoop", "INIT_BATCH_LIMIT", "NUTS_SETTINGS", "make_optimizer"]
+__all__ = ["BoTorchRobustLoop", "GRADIENT_BATCH_LIMIT", "INIT_BATCH_LIMIT", "NUTS_SETTINGS", "make_optimizer"]
 
-#: Raw candidates qNEI is evaluated on at once when ``optimize_acqf`` picks its starts (memory).
-INIT_BATCH_LIMIT = 32
+#: Raw candidates qNEI is evaluated on at once when ``optimize_acqf`` picks its starts (memory:
+#: 0.6 GB for 4 against 7 GB for 32 at the 4-D peak's 31st evaluation, n_w = 32, 8 sampled models;
+#: the values are bit for bit those of 32 at once, so the starts are too).
+INIT_BATCH_LIMIT = 4
+#: Restarts differentiated at once while L-BFGS-B runs (``BatchwiseAcquisition``): 0.15 GB for 1
+#: against 4.5 GB for all 10 there; the gradients equal the joint ones to rounding (1e-12).
+GRADIENT_BATCH_LIMIT = 1
 #: NUTS of the fully Bayesian GP (BoTorch's SAASBO tutorial): warm-up steps, samples, thinning.
 NUTS_SETTINGS = {"warmup_steps": 256, "num_samples": 128, "thinning": 16}
 
@@ -121,11 +130,13 @@ class BoTorchRobustLoop:
                 acquisition = qNoisyExpectedImprovement(model, X, sampler=sampler, objective=self._risk_measure(),
                                                         prune_baseline=True)
                 torch.manual_seed(stream_seed(self.config.seed, index, Stream.ACQUISITION) % (2**63))
-                # The raw candidates in chunks: evaluated at once, qNEI's joint posterior over the
-                # n_w perturbations of the baseline and of 512 candidates took 16 GB at n = 45.
+                # The raw candidates and the restarts in chunks: evaluated at once, qNEI's joint
+                # posterior over the n_w perturbations of the baseline and of 512 candidates took
+                # 16 GB at n = 45; the restarts' gradients held 4.5 GB at n = 31 (see the limits).
                 candidate, _ = optimize_acqf(acquisition, self._unit, q=1, num_restarts=self.config.num_restarts,
                                              raw_samples=self.config.raw_samples,
-                                             options={"init_batch_limit": INIT_BATCH_LIMIT})
+                                             options={"init_batch_limit": INIT_BATCH_LIMIT},
+                                             gen_candidates=_gen_candidates_batchwise)
             x = candidate.detach().reshape(-1).clamp(0.0, 1.0)
         self._acq_seconds = time.perf_counter() - start
         return self.bounds[0] + x * (self.bounds[1] - self.bounds[0])
@@ -243,6 +254,16 @@ class BoTorchRobustLoop:
             posterior = model.posterior(torch.stack(self._X))
             mean = getattr(posterior, "mixture_mean", posterior.mean)  # (n n_w) x 1, over the sampled models
             return self._risk_measure()(mean.unsqueeze(0)).reshape(-1)
+
+
+def _gen_candidates_batchwise(initial_conditions: Tensor, acquisition_function, **kwargs: Any):
+    """BoTorch's ``gen_candidates_scipy`` on the acquisition differentiated ``GRADIENT_BATCH_LIMIT`` restarts at a time."""
+    from botorch.generation.gen import gen_candidates_scipy
+
+    from ubotorch.botorch import BatchwiseAcquisition
+
+    return gen_candidates_scipy(initial_conditions, BatchwiseAcquisition(acquisition_function, GRADIENT_BATCH_LIMIT),
+                                **kwargs)
 
 
 def make_optimizer(spec, problem, log, **options: Any) -> BoTorchRobustLoop:

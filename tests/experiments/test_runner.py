@@ -1,4 +1,5 @@
 """Runner: an interrupted run continues to the evaluations of an uninterrupted one; failures stay local."""
+import concurrent.futures as futures
 import json
 import os
 import shutil
@@ -7,11 +8,13 @@ import subprocess
 import sys
 import time
 import types
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import pytest
 import torch
 
+import ubotorch.experiments.runner as runner_module
 from ubotorch.experiments.cli import main as cli_main
 from ubotorch.experiments.runner import run_all, run_one
 from ubotorch.experiments.runs import update_experiment
@@ -225,3 +228,23 @@ def test_a_run_another_process_holds_is_refused_and_left_alone(tmp_path):
         assert _run_safely(spec, str(tmp_path))["status"] == "failed"
         assert run_file.path.read_text() == ""
     assert run_one(spec, tmp_path)["status"] == "done"  # released: the run goes ahead
+
+
+def test_a_run_submitted_to_a_pool_that_just_broke_waits_for_the_next(tmp_path, monkeypatch):
+    # A worker can die after its run's future was last polled: the next submit then raises
+    # BrokenProcessPool. That run never started, so it goes to the rebuilt pool, not to the error.
+    refused = []
+
+    class JustBroke(futures.ProcessPoolExecutor):
+        def submit(self, fn, spec, *args, **kwargs):
+            if spec.problem == "gmix" and not refused:
+                refused.append(spec.problem)
+                raise BrokenProcessPool("a child process terminated abruptly")
+            return super().submit(fn, spec, *args, **kwargs)
+
+    monkeypatch.setattr(runner_module.futures, "ProcessPoolExecutor", JustBroke)
+    specs = [RunSpec.create(name, "bo", 0, FACTORY, n_iter=1, robustness_samples=10, final_robustness_samples=20,
+                            n_init=2, input_noise_std=0.01, noise=1e-6) for name in ("rkhs", "gmix")]
+    outcomes = run_all(specs, tmp_path, workers=2, progress=False)
+    assert refused == ["gmix"]
+    assert [o["status"] for o in outcomes] == ["done", "done"]

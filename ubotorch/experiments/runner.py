@@ -274,11 +274,17 @@ def _run_pool(specs, out_dir, workers, on_outcome, advance) -> None:
         )
         with pool:
             running: Dict[futures.Future, RunSpec] = {}
+            broken = False
             while waiting or running:
-                while waiting and not suspects and len(running) < workers and not (
+                while waiting and not suspects and not broken and len(running) < workers and not (
                         running and (waiting[0].stem in alone or any(s.stem in alone for s in running.values()))):
                     spec = waiting.popleft()
-                    running[pool.submit(_pool_task, spec, str(out_dir))] = spec
+                    try:
+                        running[pool.submit(_pool_task, spec, str(out_dir))] = spec
+                    except BrokenProcessPool:
+                        # A worker died before its future said so; this run never started.
+                        waiting.appendleft(spec)
+                        broken = True
                 if not running:
                     break
                 finished, _ = futures.wait(running, timeout=0.25, return_when=futures.FIRST_COMPLETED)

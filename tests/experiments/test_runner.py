@@ -134,6 +134,23 @@ def test_an_invocation_records_its_time_as_it_goes(tmp_path):
     assert len(last) == 3 and last[-1]["ended"] and last[-1]["done"] == 2
 
 
+def _record_sessions(out_dir, first, count):
+    for started in range(first, first + count):
+        update_experiment(out_dir, {f"problem{first}": "label"}, {"started": float(started), "wall_seconds": 1.0})
+
+
+def test_invocations_writing_into_one_folder_at_once_keep_every_session(tmp_path):
+    # One invocation per method into the same folder: each read-change-replace of
+    # experiment.json waits for the others, so no write fails and no session is lost.
+    with futures.ProcessPoolExecutor(4) as pool:
+        for done in [pool.submit(_record_sessions, tmp_path, 100 * k, 25) for k in range(4)]:
+            done.result()
+    data = json.loads((tmp_path / "experiment.json").read_text())
+    assert sorted(s["started"] for s in data["sessions"]) == [float(100 * k + i) for k in range(4) for i in range(25)]
+    assert data["wall_seconds"] == 100.0 and sorted(data["problems"]) == [f"problem{100 * k}" for k in range(4)]
+    assert list(tmp_path.iterdir()) == [tmp_path / "experiment.json"]
+
+
 def test_another_protocol_in_the_same_folder_is_refused(tmp_path):
     run_file = tmp_path / "runs" / "rkhs-bo-000.jsonl"
     run_file.parent.mkdir()

@@ -11,13 +11,19 @@ every invocation.
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import os
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Tuple, Union
+from typing import Any, Dict, Iterator, List, Optional, Tuple, Union
 
 import numpy as np
+
+try:  # POSIX; elsewhere concurrent invocations are not serialised
+    import fcntl
+except ImportError:  # pragma: no cover - Windows
+    fcntl = None
 
 from ubotorch.records import DoneRecord, JsonLines, RobustnessRecord
 
@@ -97,18 +103,34 @@ def update_experiment(out_dir: PathLike, problems: Dict[str, str], session: Opti
     itself after every finished run, so one that is killed still counts the time it spent.
     """
     path = Path(out_dir) / "experiment.json"
-    data = read_experiment(out_dir)
-    for name, label in problems.items():
-        data["problems"].setdefault(name, label)
-    if session is not None:
-        sessions: List[Dict[str, Any]] = data["sessions"]
-        started = session.get("started")
-        same = next((i for i, s in enumerate(sessions) if started is not None and s.get("started") == started), None)
-        if same is None:
-            sessions.append(session)
-        else:
-            sessions[same] = session
-    data["wall_seconds"] = sum(s["wall_seconds"] for s in data["sessions"])
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(data, indent=2))
-    os.replace(tmp, path)  # atomic: a kill never leaves a half-written file
+    with _locked(out_dir):
+        data = read_experiment(out_dir)
+        for name, label in problems.items():
+            data["problems"].setdefault(name, label)
+        if session is not None:
+            sessions: List[Dict[str, Any]] = data["sessions"]
+            started = session.get("started")
+            same = next((i for i, s in enumerate(sessions) if started is not None and s.get("started") == started), None)
+            if same is None:
+                sessions.append(session)
+            else:
+                sessions[same] = session
+        data["wall_seconds"] = sum(s["wall_seconds"] for s in data["sessions"])
+        tmp = path.with_name(f"experiment.{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(data, indent=2))
+        os.replace(tmp, path)  # atomic: a kill never leaves a half-written file
+
+
+@contextlib.contextmanager
+def _locked(folder: PathLike) -> Iterator[None]:
+    """An exclusive lock on a folder, so invocations writing into one folder at once (one per
+    method, say) read, change and replace ``experiment.json`` in turn and none loses another's session."""
+    if fcntl is None:
+        yield
+        return
+    descriptor = os.open(folder, os.O_RDONLY)
+    try:
+        fcntl.flock(descriptor, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(descriptor)  # closing releases the lock

@@ -50,6 +50,42 @@ def test_the_raw_candidates_and_the_restarts_are_taken_in_chunks(monkeypatch):
     assert (seen["num_restarts"], seen["raw_samples"]) == (config.num_restarts, config.raw_samples)
 
 
+@pytest.mark.parametrize("risk", ["expectation", "var"])
+def test_qnei_taken_in_chunks_equals_qnei_over_all_candidates_at_once(risk):
+    # The chunks bound memory only: the raw candidates' values, hence the restarts, do not depend
+    # on how many are evaluated at once (fully Bayesian GP, perturbed inputs, pruned baseline).
+    pytest.importorskip("numpyro")
+    from botorch.acquisition import qNoisyExpectedImprovement
+    from botorch.acquisition.risk_measures import VaR, Expectation
+    from botorch.models.fully_bayesian import FullyBayesianSingleTaskGP
+    from botorch.models.transforms import Standardize
+    from botorch.models.transforms.input import InputPerturbation
+    from botorch.sampling import SobolQMCNormalSampler
+
+    generator = torch.Generator().manual_seed(0)
+    d, n, n_w, models = 3, 12, 8, 4
+    X = torch.rand(n, d, generator=generator, dtype=torch.float64)
+    unit = torch.stack([torch.zeros(d), torch.ones(d)]).double()
+    perturbations = 0.05 * torch.randn(n_w, d, generator=generator, dtype=torch.float64)
+    model = FullyBayesianSingleTaskGP(X, torch.sin(5 * X).sum(-1, keepdim=True), outcome_transform=Standardize(m=1),
+                                      input_transform=InputPerturbation(perturbations, bounds=unit))
+    model.load_mcmc_samples({
+        "lengthscale": 0.2 + torch.rand(models, 1, d, generator=generator, dtype=torch.float64),
+        "outputscale": 1 + torch.rand(models, generator=generator, dtype=torch.float64),
+        "mean": torch.zeros(models, dtype=torch.float64), "noise": torch.full((models, 1), 1e-4, dtype=torch.float64)})
+    objective = Expectation(n_w=n_w) if risk == "expectation" else VaR(n_w=n_w, alpha=0.8)
+    torch.manual_seed(1)
+    acquisition = qNoisyExpectedImprovement(model, X, sampler=SobolQMCNormalSampler(torch.Size([32]), seed=1),
+                                            objective=objective, prune_baseline=True)
+    candidates = torch.rand(8, 1, d, generator=generator, dtype=torch.float64)
+    with torch.no_grad():
+        at_once = acquisition(candidates)
+        in_chunks = torch.cat([acquisition(candidates[i:i + INIT_BATCH_LIMIT])
+                               for i in range(0, len(candidates), INIT_BATCH_LIMIT)])
+    assert at_once.shape == (8,) and bool((at_once > 0).any())
+    torch.testing.assert_close(in_chunks, at_once, rtol=1e-12, atol=1e-15)
+
+
 def test_fully_bayesian_answer_is_the_risk_measure_of_the_models_mean(monkeypatch):
     # "-mcmc": BoTorch's FullyBayesianSingleTaskGP sampled by NUTS; the answer is the evaluated
     # point whose perturbations have the best Expectation of the mean over the sampled models.

@@ -44,9 +44,9 @@ __all__ = ["BoTorchRobustLoop", "GRADIENT_BATCH_LIMIT", "INIT_BATCH_LIMIT", "NUT
 
 #: Raw candidates qNEI is evaluated on at once when ``optimize_acqf`` picks its starts. gpytorch
 #: evaluates the kernel over the perturbed baseline and candidates jointly, so memory grows with
-#: their number squared: at the 4-D peak's 78th evaluation (n_w = 32, 8 sampled models, 61-66
-#: baseline points kept) 4 at a time peaked at 5.6 GB in use, 1 at a time at 2.3 GB, in the same
-#: time per candidate; the values equal those of 32 at once to rounding (1e-17).
+#: their number squared: proposing the 4-D peak's 79th evaluation (n_w = 32, 8 sampled models,
+#: 61-66 of 78 points kept in the baseline) 4 at a time peaked at 5.6 GB in use, 1 at a time at
+#: 2.3 GB, in the same time per candidate; the values equal those at once to rounding.
 INIT_BATCH_LIMIT = 1
 #: Restarts differentiated at once while L-BFGS-B runs (``BatchwiseAcquisition``): 0.15 GB for 1
 #: against 4.5 GB for all 10 there; the gradients equal the joint ones to rounding (1e-12).

@@ -28,7 +28,7 @@ from ubotorch.evaluation import robustness
 from ubotorch.records import DoneRecord, ErrorRecord, EvaluationRecord, RobustnessRecord, SpecRecord
 from ubotorch.seeding import robustness_seed
 
-from .runs import exclusive_lock, run_files, update_experiment
+from .runs import run_files, update_experiment
 from .spec import Problem, RunSpec, load_problem
 
 __all__ = ["RunInProgressError", "run_one", "run_all"]
@@ -95,15 +95,23 @@ def _exclusive(path: Path):
 
     Two processes writing one run interleave its records (a worker of a killed invocation can
     outlive its parent); the lock makes the second one refuse instead. The operating system
-    drops it when its holder dies, so a crashed run still resumes.
+    drops it when its holder dies, so a crashed run still resumes. No-op where ``fcntl`` is missing.
     """
-    with contextlib.ExitStack() as stack:
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no lock
+        yield
+        return
+    with open(path, "a") as handle:
         try:
-            stack.enter_context(exclusive_lock(path, wait=False))
+            fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             raise RunInProgressError(f"{path} is being written by another process; let it finish or stop it "
                                      "before resuming this run") from None
-        yield
+        try:
+            yield
+        finally:
+            fcntl.flock(handle.fileno(), fcntl.LOCK_UN)
 
 
 def run_one(spec: RunSpec, out_dir: Union[str, Path], progress: Optional[Callable[[int], None]] = None) -> Dict[str, Any]:

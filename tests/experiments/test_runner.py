@@ -265,3 +265,33 @@ def test_a_run_submitted_to_a_pool_that_just_broke_waits_for_the_next(tmp_path, 
     outcomes = run_all(specs, tmp_path, workers=2, progress=False)
     assert refused == ["gmix"]
     assert [o["status"] for o in outcomes] == ["done", "done"]
+
+
+def test_a_run_that_finished_before_its_pool_broke_counts_as_done(tmp_path, monkeypatch):
+    # A worker can die after another one wrote its run's last record but before that run's result
+    # came back: the retry finds the run finished. It finished in this invocation: "done", not "skipped".
+    pools = []
+
+    class LosesResults(futures.ProcessPoolExecutor):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            pools.append(self)
+
+        def submit(self, fn, *args, **kwargs):
+            future = super().submit(fn, *args, **kwargs)
+            if len(pools) > 1:
+                return future
+            lost = futures.Future()
+            future.add_done_callback(lambda _: lost.set_exception(BrokenProcessPool("a child process terminated abruptly")))
+            return lost
+
+    monkeypatch.setattr(runner_module.futures, "ProcessPoolExecutor", LosesResults)
+    specs = [RunSpec.create(name, "bo", 0, FACTORY, n_iter=1, robustness_samples=10, final_robustness_samples=20,
+                            n_init=2, input_noise_std=0.01, noise=1e-6) for name in ("rkhs", "gmix")]
+    outcomes = run_all(specs, tmp_path, workers=2, progress=False)
+    assert len(pools) == 2
+    assert [o["status"] for o in outcomes] == ["done", "done"]
+    for spec in specs:
+        assert [r["type"] for r in read_jsonl(tmp_path / "runs" / f"{spec.stem}.jsonl")].count("done") == 1
+    assert [o["status"] for o in run_all(specs, tmp_path, workers=2, progress=False)] == ["skipped", "skipped"]
+    assert len(pools) == 2  # finished runs are skipped without a pool

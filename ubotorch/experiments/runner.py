@@ -28,7 +28,7 @@ from ubotorch.evaluation import robustness
 from ubotorch.records import DoneRecord, ErrorRecord, EvaluationRecord, RobustnessRecord, SpecRecord
 from ubotorch.seeding import robustness_seed
 
-from .runs import run_files, update_experiment
+from .runs import exclusive_lock, run_files, update_experiment
 from .spec import Problem, RunSpec, load_problem
 
 __all__ = ["RunInProgressError", "run_one", "run_all"]
@@ -95,23 +95,15 @@ def _exclusive(path: Path):
 
     Two processes writing one run interleave its records (a worker of a killed invocation can
     outlive its parent); the lock makes the second one refuse instead. The operating system
-    drops it when its holder dies, so a crashed run still resumes. No-op where ``fcntl`` is missing.
+    drops it when its holder dies, so a crashed run still resumes.
     """
-    try:
-        import fcntl
-    except ImportError:  # not POSIX: no lock
-        yield
-        return
-    with open(path, "a") as handle:
+    with contextlib.ExitStack() as stack:
         try:
-            fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            stack.enter_context(exclusive_lock(path, wait=False))
         except BlockingIOError:
             raise RunInProgressError(f"{path} is being written by another process; let it finish or stop it "
                                      "before resuming this run") from None
-        try:
-            yield
-        finally:
-            fcntl.flock(handle.fileno(), fcntl.LOCK_UN)
+        yield
 
 
 def run_one(spec: RunSpec, out_dir: Union[str, Path], progress: Optional[Callable[[int], None]] = None) -> Dict[str, Any]:
@@ -266,7 +258,14 @@ def _run_pool(specs, out_dir, workers, on_outcome, advance) -> None:
             except queue_module.Empty:
                 return
 
-    waiting, alone = collections.deque(specs), set()
+    # Finished runs are skipped here, so every run the pool gets was unfinished, and one whose
+    # retry comes back "skipped" finished in the pool that broke before its result came back.
+    waiting, alone = collections.deque(), set()
+    for spec in specs:
+        if _finished(spec, out_dir):
+            on_outcome(spec, _run_safely(spec, str(out_dir), advance))
+        else:
+            waiting.append(spec)
     while waiting:
         suspects = []
         pool = futures.ProcessPoolExecutor(
@@ -298,6 +297,8 @@ def _run_pool(specs, out_dir, workers, on_outcome, advance) -> None:
                         continue
                     except Exception as error:  # noqa: BLE001 - reported as the run's failure
                         outcome = _failure(error)
+                    if spec.stem in alone and outcome["status"] == "skipped":
+                        outcome = {**outcome, "status": "done"}
                     on_outcome(spec, outcome)
         drain()
         for spec in reversed(suspects):
@@ -306,6 +307,14 @@ def _run_pool(specs, out_dir, workers, on_outcome, advance) -> None:
             else:
                 alone.add(spec.stem)
                 waiting.appendleft(spec)
+
+
+def _finished(spec: RunSpec, out_dir) -> bool:
+    # A file that cannot be read is left to the run, which reports it as its own failure.
+    try:
+        return any(isinstance(r, DoneRecord) for r in run_files(out_dir, spec)[0].read())
+    except Exception:  # noqa: BLE001
+        return False
 
 
 def _worker_died(spec: RunSpec, out_dir) -> Dict[str, Any]:

@@ -20,7 +20,7 @@ from typing import Any, Dict, Iterator, List, Optional, Tuple, Union
 
 import numpy as np
 
-try:  # POSIX; elsewhere concurrent invocations are not serialised
+try:  # POSIX; elsewhere nothing is locked
     import fcntl
 except ImportError:  # pragma: no cover - Windows
     fcntl = None
@@ -29,7 +29,8 @@ from ubotorch.records import DoneRecord, JsonLines, RobustnessRecord
 
 from .spec import RunSpec
 
-__all__ = ["FIGURES", "FinishedRun", "finished_runs", "read_experiment", "run_files", "update_experiment"]
+__all__ = ["FIGURES", "FinishedRun", "exclusive_lock", "finished_runs", "read_experiment", "run_files",
+           "update_experiment"]
 
 PathLike = Union[str, os.PathLike]
 #: The robustness figures of every iteration.
@@ -103,7 +104,9 @@ def update_experiment(out_dir: PathLike, problems: Dict[str, str], session: Opti
     itself after every finished run, so one that is killed still counts the time it spent.
     """
     path = Path(out_dir) / "experiment.json"
-    with _locked(out_dir):
+    # Invocations writing into one folder at once (one per method, say) read, change and replace
+    # experiment.json in turn, so none loses another's session.
+    with exclusive_lock(out_dir):
         data = read_experiment(out_dir)
         for name, label in problems.items():
             data["problems"].setdefault(name, label)
@@ -122,15 +125,27 @@ def update_experiment(out_dir: PathLike, problems: Dict[str, str], session: Opti
 
 
 @contextlib.contextmanager
-def _locked(folder: PathLike) -> Iterator[None]:
-    """An exclusive lock on a folder, so invocations writing into one folder at once (one per
-    method, say) read, change and replace ``experiment.json`` in turn and none loses another's session."""
+def exclusive_lock(path: PathLike, wait: bool = True) -> Iterator[None]:
+    """An exclusive advisory lock (``flock``) on a file (created if missing) or a folder, for the block.
+
+    The operating system drops it when its holder dies, so a crash never leaves it held. No-op
+    where ``fcntl`` is missing.
+
+    Args:
+        path: the file or folder to lock.
+        wait: wait for another holder to let go; False raises ``BlockingIOError`` instead.
+    """
     if fcntl is None:
         yield
         return
-    descriptor = os.open(folder, os.O_RDONLY)
+    flags = os.O_RDONLY if os.path.isdir(path) else os.O_WRONLY | os.O_APPEND | os.O_CREAT
+    descriptor = os.open(path, flags, 0o644)
     try:
-        fcntl.flock(descriptor, fcntl.LOCK_EX)
-        yield
+        fcntl.flock(descriptor, fcntl.LOCK_EX if wait else fcntl.LOCK_EX | fcntl.LOCK_NB)
+        try:
+            yield
+        finally:
+            # Unlock before closing: a forked child's copy of the descriptor would keep it held.
+            fcntl.flock(descriptor, fcntl.LOCK_UN)
     finally:
-        os.close(descriptor)  # closing releases the lock
+        os.close(descriptor)

@@ -37,3 +37,27 @@ def test_readme_test_command_is_the_ci_command():
     ci = (README.parent / ".ci" / "run").read_text()
     assert "python -m pytest -q" in README.read_text()
     assert ci.strip().splitlines()[-1] == "python -m pytest -q"
+
+
+def _tables(text):
+    tables, current = [], []
+    for line in text.splitlines() + [""]:
+        if line.startswith("|"):
+            current.append(line)
+        elif current:
+            tables.append(current)
+            current = []
+    return tables
+
+
+def test_tables_quoted_from_committed_results_are_their_copies():
+    # A README table with the header of a committed results table quotes it; after a re-run the
+    # quote must be refreshed, so it may not differ from every committed table with that header.
+    committed = {}
+    for path in sorted((README.parent / "results").rglob("*.md")):
+        for table in _tables(path.read_text()):
+            committed.setdefault(table[0], []).append(table)
+    quoted = [table for table in _tables(README.read_text()) if table[0] in committed]
+    assert quoted, "README.md no longer quotes any committed results table"
+    for table in quoted:
+        assert table in committed[table[0]], f"README.md's table headed {table[0][:60]!r} is not a committed one"

@@ -16,10 +16,16 @@ an objective over the P points:
 - ``WeightedVaR`` / ``WeightedCVaR``: risk measures over the sigma points with the rule's
   weights as probabilities (positive parts only, see their docstrings).
 
+``LazySingleTaskGP``, ``LazyFullyBayesianSingleTaskGP`` and ``ScalarStandardize`` (inside
+``lazy_kernels()``) give BoTorch's posteriors with the covariance left lazy, so qNEI's cached root
+evaluates only the candidate's rows of the kernel (speed, not numerics).
+
 ``BatchwiseAcquisition`` scores and differentiates a few candidates at a time, so that the
 optimiser's restarts never hold their joint posteriors at once (memory, not numerics).
 """
 from .batchwise import BatchwiseAcquisition
+from .lazy_covariance import (LazyFullyBayesianSingleTaskGP, LazySingleTaskGP, LazyTestCovariance, ScalarStandardize,
+                              lazy_kernels)
 from .models import BoTorchModel
 from .risk_measures import Improvement, UnscentedExpectation, WeightedCVaR, WeightedVaR
 from .transforms import SigmaPointPerturbation
@@ -28,8 +34,13 @@ __all__ = [
     "BatchwiseAcquisition",
     "BoTorchModel",
     "Improvement",
+    "LazyFullyBayesianSingleTaskGP",
+    "LazySingleTaskGP",
+    "LazyTestCovariance",
+    "ScalarStandardize",
     "SigmaPointPerturbation",
     "UnscentedExpectation",
     "WeightedCVaR",
     "WeightedVaR",
+    "lazy_kernels",
 ]

@@ -9,8 +9,11 @@ settings of BoTorch's SAASBO tutorial, 256 warm-up steps, 128 samples, every 16t
 acquisition averaged over the 8 models), then ``optimize_acqf`` of
 ``qNoisyExpectedImprovement`` with the risk measure ``Expectation(n_w)`` or ``VaR(alpha, n_w)``
 as its objective (128 Sobol samples, ``prune_baseline=True``; for memory, the raw candidates
-scored 4 at a time and the restarts differentiated one at a time, ``BatchwiseAcquisition``: the
-same values, the same gradients to rounding). The answer after every evaluation
+scored and the restarts differentiated one at a time, ``BatchwiseAcquisition``: the same values,
+the same gradients to rounding). For speed the GPs are ``ubotorch.botorch``'s lazy-covariance
+twins of BoTorch's (``LazySingleTaskGP``, ``LazyFullyBayesianSingleTaskGP``, ``ScalarStandardize``,
+``lazy_kernels``): the same posterior, to rounding, without evaluating the whole joint kernel
+at every candidate (the study's iterations from 2026-12-21 on; earlier ones used BoTorch's classes). The answer after every evaluation
 is the evaluated point with the best risk measure of the posterior mean, rho(mu(x + w_1..n_w))
 (fully Bayesian: of the mean over the sampled models).
 
@@ -119,6 +122,8 @@ class BoTorchRobustLoop:
         from botorch.optim import optimize_acqf
         from botorch.sampling import SobolQMCNormalSampler
 
+        from ubotorch.botorch import lazy_kernels
+
         index, start = len(self.history), time.perf_counter()
         if index < self.config.n_init or not self._Y or max(self._Y) == min(self._Y):
             x = self._design[index % self.config.n_init]
@@ -127,7 +132,7 @@ class BoTorchRobustLoop:
             X = torch.stack(self._X)
             sampler = SobolQMCNormalSampler(torch.Size([self.mc_samples]), seed=stream_seed(self.config.seed, index,
                                                                                             Stream.ACQUISITION) % (2**31))
-            with warnings.catch_warnings():
+            with warnings.catch_warnings(), lazy_kernels():
                 warnings.simplefilter("ignore")
                 acquisition = qNoisyExpectedImprovement(model, X, sampler=sampler, objective=self._risk_measure(),
                                                         prune_baseline=True)
@@ -158,8 +163,11 @@ class BoTorchRobustLoop:
         if self._Y:
             best = int(torch.tensor(self._Y).argmax())
             if index + 1 >= self.config.n_init and max(self._Y) > min(self._Y):
-                model = self._fitted(index + 1)
-                rho = self._answer_values(model)
+                from ubotorch.botorch import lazy_kernels
+
+                with lazy_kernels():
+                    model = self._fitted(index + 1)
+                    rho = self._answer_values(model)
                 best, incumbent_uo = int(rho.argmax()), float(rho.max())
                 lengthscales = model.covar_module.lengthscale.detach().reshape(-1, self.dim).tolist()
             incumbent = (self.bounds[0] + self._X[best] * (self.bounds[1] - self.bounds[0])).tolist()
@@ -219,30 +227,29 @@ class BoTorchRobustLoop:
 
     def _fitted(self, size: int):
         """The GP on the first ``size`` evaluations' data (fitted once per data set)."""
-        from botorch.models.transforms import Standardize
         from botorch.models.transforms.input import InputPerturbation
+
+        from ubotorch.botorch import LazyFullyBayesianSingleTaskGP, LazySingleTaskGP, ScalarStandardize
 
         if self._model is not None and self._model_size == len(self._X):
             return self._model
         X, Y = torch.stack(self._X), torch.tensor(self._Y, dtype=torch.float64).unsqueeze(-1)
         seed = stream_seed(self.config.seed, size - 1, Stream.HYPERPARAMETERS)
         transforms = dict(input_transform=InputPerturbation(self.perturbations, bounds=self._unit),
-                          outcome_transform=Standardize(m=1))
+                          outcome_transform=ScalarStandardize(m=1))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             torch.manual_seed(seed % (2**63))
             if self.config.hyperparameters == "mcmc":
                 from botorch.fit import fit_fully_bayesian_model_nuts
-                from botorch.models.fully_bayesian import FullyBayesianSingleTaskGP
 
-                model = FullyBayesianSingleTaskGP(X, Y, **transforms)
+                model = LazyFullyBayesianSingleTaskGP(X, Y, **transforms)
                 fit_fully_bayesian_model_nuts(model, **NUTS_SETTINGS, disable_progbar=True, seed=seed % (2**31))
             else:
                 from botorch.fit import fit_gpytorch_mll
-                from botorch.models import SingleTaskGP
                 from gpytorch.mlls import ExactMarginalLogLikelihood
 
-                model = SingleTaskGP(X, Y, **transforms)
+                model = LazySingleTaskGP(X, Y, **transforms)
                 fit_gpytorch_mll(ExactMarginalLogLikelihood(model.likelihood, model))
         self._model, self._model_size = model, len(self._X)
         # The first posterior builds the model's prediction caches; build them the same way

@@ -1,5 +1,6 @@
 """Lazy-covariance GPs: the posterior and qNEI (values, gradients) of BoTorch's own classes, without
 evaluating the whole joint kernel at a candidate."""
+import contextlib
 import warnings
 
 import pytest
@@ -77,7 +78,7 @@ def test_qnei_values_and_gradients_are_botorchs(kind, risk):
     results = {}
     for lazy in (False, True):
         X = candidates.clone().requires_grad_(True)
-        with warnings.catch_warnings(), (lazy_kernels() if lazy else warnings.catch_warnings()):
+        with warnings.catch_warnings(), (lazy_kernels() if lazy else contextlib.nullcontext()):
             warnings.simplefilter("ignore")
             acquisition = _qnei(_model(kind, lazy), risk)
             assert acquisition._cache_root
@@ -104,7 +105,7 @@ def test_a_candidate_evaluates_only_its_rows_of_the_kernel(kind, monkeypatch):
 
     joint = ((N_TRAIN + 1) * N_W) ** 2
     for lazy, largest in ((False, joint), (True, (N_TRAIN + 1) * N_W * N_TRAIN)):  # lazy: K(test, train)
-        with warnings.catch_warnings(), (lazy_kernels() if lazy else warnings.catch_warnings()):
+        with warnings.catch_warnings(), (lazy_kernels() if lazy else contextlib.nullcontext()):
             warnings.simplefilter("ignore")
             acquisition = _qnei(_model(kind, lazy), "expectation")
             monkeypatch.setattr(kernel, "forward", recording)

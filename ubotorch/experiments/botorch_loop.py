@@ -163,11 +163,8 @@ class BoTorchRobustLoop:
         if self._Y:
             best = int(torch.tensor(self._Y).argmax())
             if index + 1 >= self.config.n_init and max(self._Y) > min(self._Y):
-                from ubotorch.botorch import lazy_kernels
-
-                with lazy_kernels():
-                    model = self._fitted(index + 1)
-                    rho = self._answer_values(model)
+                model = self._fitted(index + 1)
+                rho = self._answer_values(model)
                 best, incumbent_uo = int(rho.argmax()), float(rho.max())
                 lengthscales = model.covar_module.lengthscale.detach().reshape(-1, self.dim).tolist()
             incumbent = (self.bounds[0] + self._X[best] * (self.bounds[1] - self.bounds[0])).tolist()
@@ -259,7 +256,9 @@ class BoTorchRobustLoop:
 
     def _answer_values(self, model) -> Tensor:
         """rho(mu(x_i + w_1..n_w)) at every evaluated point: n."""
-        with torch.no_grad():
+        from ubotorch.botorch import lazy_kernels
+
+        with torch.no_grad(), lazy_kernels():
             posterior = model.posterior(torch.stack(self._X))
             mean = getattr(posterior, "mixture_mean", posterior.mean)  # (n n_w) x 1, over the sampled models
             return self._risk_measure()(mean.unsqueeze(0)).reshape(-1)

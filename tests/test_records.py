@@ -1,4 +1,6 @@
 """One JSON-lines format: typed records, a torn last line repaired the one way."""
+import pytest
+
 from ubotorch.records import DoneRecord, EvaluationRecord, JsonLines, RobustnessRecord, parse_record
 
 
@@ -62,3 +64,42 @@ def test_compacted_file_reads_and_appends_as_the_plain_one(tmp_path):
     log.path.write_text('{"type": "x", "i": 0}\n{"type": "x", "i": 1}\n{"type": "x", "i": 2}\n{"type": "x", "i": 3}\n')
     assert [r["i"] for r in log.read_raw()] == [0, 1, 2, 3]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.jsonl", "run.jsonl.xz"]
+
+
+def test_lengthscales_are_not_written_beside_the_raw_state_and_read_back_as_its_exp(tmp_path):
+    import math
+
+    raw = [[-1.5, 0.25], [0.0, 2.0]]
+    fitted = _evaluation(0)
+    fitted.raw_lengthscales = raw
+    fitted.lengthscales = [[math.exp(v) for v in row] for row in raw]
+    log = JsonLines(tmp_path / "log.jsonl")
+    log.append(fitted)
+    log.append(_evaluation(1))  # before any fit: neither is known, both stay None
+    assert "lengthscales" not in log.read_raw()[0] and log.read_raw()[1]["lengthscales"] is None
+    first, second = log.read()
+    assert first.raw_lengthscales == raw and second.lengthscales is None
+    for row, expected in zip(first.lengthscales, fitted.lengthscales):
+        assert row == [pytest.approx(v, rel=1e-15) for v in expected]
+
+
+def test_compress_rewrites_old_evaluation_lines_lean_and_leaves_the_others(tmp_path):
+    import json
+    import lzma
+
+    from ubotorch.experiments.framework.compress import compress_folder
+
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    old = {**_evaluation(0).to_dict(), "lengthscales": [[1.0]], "raw_lengthscales": [[0.0]]}
+    other = {"type": "config", "lengthscales": [[3.0]], "raw_lengthscales": [[0.0]]}
+    text = json.dumps(other) + "\n" + json.dumps(old) + "\n"
+    (runs / "a.loop.jsonl").write_text(text)
+    (runs / "b.loop.jsonl.xz").write_bytes(lzma.compress(text.encode()))
+    assert compress_folder(str(tmp_path))[0] == 2
+    for name in ("a", "b"):
+        lines = lzma.decompress((runs / f"{name}.loop.jsonl.xz").read_bytes()).decode().splitlines()
+        assert lines[0] == json.dumps(other) and json.loads(lines[1]) == {
+            k: v for k, v in old.items() if k != "lengthscales"}
+        assert JsonLines(runs / f"{name}.loop.jsonl").read()[1].lengthscales == [[1.0]]
+    assert compress_folder(str(tmp_path))[0] == 0  # lean and compacted: nothing left to do

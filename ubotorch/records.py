@@ -16,6 +16,8 @@ import os
 from pathlib import Path
 from typing import Any, Callable, ClassVar, Dict, List, Optional, Union
 
+import torch
+
 __all__ = [
     "DoneRecord",
     "ErrorRecord",
@@ -24,6 +26,7 @@ __all__ = [
     "Record",
     "RobustnessRecord",
     "SpecRecord",
+    "lean_evaluation",
     "parse_record",
     "write_atomically",
 ]
@@ -78,7 +81,8 @@ class EvaluationRecord(Record):
         incumbent_uo: the answer's unscented outcome (None before the first fit).
         best_observed: the best value so far.
         fit_seconds, acq_seconds: time spent fitting the GP after it and proposing it.
-        lengthscales: m x d lengthscale samples after the fit (None before the first).
+        lengthscales: m x d lengthscale samples after the fit (None before the first); not
+            written where ``raw_lengthscales`` is, and read back as their exponential.
         raw_lengthscales: the chain's exact state (log-lengthscales), to resume bit for bit.
     """
 
@@ -97,6 +101,35 @@ class EvaluationRecord(Record):
     acq_seconds: float
     lengthscales: Optional[List[List[float]]]
     raw_lengthscales: Optional[List[List[float]]]
+
+    def to_dict(self) -> Dict[str, Any]:
+        """The JSON object; ``lengthscales`` only where no ``raw_lengthscales`` determine them."""
+        return lean_evaluation(super().to_dict())
+
+    @classmethod
+    def from_dict(cls, data: Dict[str, Any]) -> "EvaluationRecord":
+        """The record of a JSON line, ``lengthscales = exp(raw_lengthscales)`` where not written."""
+        fields = {k: v for k, v in data.items() if k != "type"}
+        if "lengthscales" not in fields:
+            raw = fields.get("raw_lengthscales")
+            fields["lengthscales"] = None if raw is None else _exp(raw)
+        return cls(**fields)
+
+
+def lean_evaluation(data: Dict[str, Any]) -> Dict[str, Any]:
+    """An evaluation line without the ``lengthscales`` its ``raw_lengthscales`` determine.
+
+    The lengthscales are ``exp`` of the chain's state, so writing both doubled the loop logs;
+    read back they agree with the fitted kernel's to the last bit or one ulp.
+    """
+    if data.get("raw_lengthscales") is not None and "lengthscales" in data:
+        data = {k: v for k, v in data.items() if k != "lengthscales"}
+    return data
+
+
+def _exp(raw: List[List[float]]) -> List[List[float]]:
+    # torch's exp, the kernel's own, so that reading a log gives the lengthscales it had
+    return torch.tensor(raw, dtype=torch.float64).exp().tolist()
 
 
 @dataclasses.dataclass
@@ -183,6 +216,8 @@ def parse_record(data: Dict[str, Any]) -> Union[Record, Dict[str, Any]]:
     cls = _TYPES.get(data.get("type"))
     if cls is None:
         return data
+    if cls is EvaluationRecord:
+        return EvaluationRecord.from_dict(data)
     return cls(**{k: v for k, v in data.items() if k != "type"})
 
 

@@ -1,29 +1,59 @@
 """``ubotorch reproduce compress DIR``: compact a study folder's run files to xz, losslessly.
 
-Every ``runs/*.jsonl`` (run files and loop logs, finished or not) becomes ``*.jsonl.xz`` with the
-same lines; reports read both forms the same way and a compacted unfinished run resumes (its
-files are inflated back on the first append), so a folder reports and continues as before.
+Every ``runs/*.jsonl`` (run files and loop logs, finished or not) becomes ``*.jsonl.xz``, its
+lines in the format the current code writes (evaluation lines without the lengthscales their raw
+state determines, :func:`ubotorch.records.lean_evaluation`), and compacted files written before
+that format are rewritten in it. Reports read both forms the same way and a compacted unfinished
+run resumes (its files are inflated back on the first append), so a folder reports and continues
+as before.
 """
 from __future__ import annotations
 
 import argparse
+import json
+import lzma
 from pathlib import Path
 
-from ubotorch.records import JsonLines
+from ubotorch.records import JsonLines, lean_evaluation, write_atomically
 
 __all__ = ["compress_folder", "configure_parser", "main"]
 
 
 def compress_folder(out_dir: str) -> tuple:
-    """Compact every JSON-lines file under ``out_dir/runs``; returns ``(files, bytes before, bytes after)``."""
+    """Compact every JSON-lines file under ``out_dir/runs``; returns ``(files, bytes before, bytes after)``.
+
+    ``bytes before`` counts the files as they were (plain or compressed); files already lean and
+    compressed are left untouched and not counted.
+    """
     runs = Path(out_dir) / "runs"
     files = before = after = 0
     for path in sorted(runs.glob("*.jsonl")):
         size = path.stat().st_size
         log = JsonLines(path)
+        write_atomically(path, _lean_lines(path.read_bytes()))
         if log.compact():
             files, before, after = files + 1, before + size, after + log.compressed_path.stat().st_size
+    for path in sorted(runs.glob("*.jsonl.xz")):
+        size, data = path.stat().st_size, lzma.decompress(path.read_bytes())
+        lean = _lean_lines(data)
+        if lean != data:
+            write_atomically(path, lzma.compress(lean, preset=9 | lzma.PRESET_EXTREME))
+            files, before, after = files + 1, before + size, after + path.stat().st_size
     return files, before, after
+
+
+def _lean_lines(data: bytes) -> bytes:
+    """The complete lines of ``data`` with every evaluation line made lean; others byte for byte."""
+    lines = data[: data.rfind(b"\n") + 1].splitlines(keepends=True)
+    return b"".join(_lean_line(line) for line in lines)
+
+
+def _lean_line(line: bytes) -> bytes:
+    record = json.loads(line)
+    if record.get("type") != "evaluation":
+        return line
+    lean = lean_evaluation(record)
+    return line if lean is record else (json.dumps(lean) + "\n").encode("utf-8")
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:

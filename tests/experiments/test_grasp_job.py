@@ -52,7 +52,7 @@ def mesh_file(tmp_path_factory):
 @pytest.fixture(scope="module")
 def drill_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("drill") / "out"
-    assert cli_main(["grasp", "--object", "drill", "--method", "ubo", *SMOKE, "--out", str(out)]) == 0
+    assert cli_main(["grasp", "--object", "drill", "--method", "ubo", *SMOKE, "--validate", "10", "--out", str(out)]) == 0
     return out
 
 

@@ -11,18 +11,20 @@ import argparse
 import sys
 from typing import Any, Callable, Dict, List, Sequence
 
+from simulators.catalog import MESH_OBJECTS, OBJECT_NAMES
 from ubotorch.experiments.cli import UsageError
 from .grasp_options import GRASP_METRICS, GraspJobOptions
 
 __all__ = ["configure_parser", "main"]
 
 _DEFAULTS = GraspJobOptions()
+_OBJECTS = (*OBJECT_NAMES, *MESH_OBJECTS)
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
     """Options of ``ubotorch grasp``."""
     add = parser.add_argument
-    add("--object", default=_DEFAULTS.object, help="bottle, mug, glass, drill or a mesh file (default: bottle)")
+    add("--object", default=_DEFAULTS.object, help=f"{', '.join(_OBJECTS)} or a mesh file (default: {_DEFAULTS.object})")
     add("--method", choices=("ubo", "bo"), default=_DEFAULTS.method, help="UBO (safe) or plain BO (default: ubo)")
     add("--dims", type=int, default=_DEFAULTS.dims, metavar="2..6",
         help="pose parameters optimised: dx dy [dz rx ry rz] (default: 2)")
@@ -41,7 +43,8 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
              "(arm IK per grasp) (default: centre)")
     add("--metric", choices=GRASP_METRICS, default=_DEFAULTS.metric,
         help="grasp quality: Simox's, Ferrari-Canny's epsilon, or the hold margin (how many times the lift and "
-             "shake's loads the grasp resists within the joint torques) (default: simox)")
+             f"shake's loads the grasp resists within the joint torques; the paper's is simox) (default: "
+             f"{_DEFAULTS.metric})")
     add("--acquisition", default=None, metavar="NAME",
         help="a registered acquisition instead of the method's (EI for bo, UEI for ubo)")
     add("--plugin", action="append", default=[], metavar="MODULE_OR_FILE",

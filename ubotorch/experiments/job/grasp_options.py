@@ -19,12 +19,17 @@ _NAMED = (*OBJECT_NAMES, *MESH_OBJECTS)
 
 from ubotorch.experiments.studies.protocols import GRASP
 
-__all__ = ["GRASP_METRICS", "JOB_KEYS", "NOISE_COVARIANCES", "GraspJobOptions"]
+__all__ = ["DEFAULT_OBJECT", "GRASP_METRICS", "JOB_KEYS", "NOISE_COVARIANCES", "GraspJobOptions"]
 
 # Options that define a run: a resumed run must use the same ones (--iters may grow).
 JOB_KEYS = ("object", "method", "dims", "facet", "thumb", "init", "input_noise", "metric", "seed", "noise")
 #: How the loop uses a physical ``--noise``: its covariance at the facet centre, or per grasp.
 NOISE_COVARIANCES = ("centre", "per-point")
+#: The main job's object. Not the paper's bottle: at the hand's 0.2 N m per finger joint no grasp
+#: of the 592 g bottle resists its weight and the shake (margin 0.42, held in 0 of 10 trials),
+#: while the 88 g bunny fits the hand and its answer holds.
+DEFAULT_OBJECT = "bunny"
+# The paper's budget and pose noise, the same for every object of the grasp study.
 _DEFAULT = GRASP[OBJECT_NAMES[0]]
 #: ``simulators.quality.METRICS``, spelled out: importing it would load SciPy before the options are checked.
 GRASP_METRICS = ("simox", "ferrari-canny", "hold-margin")
@@ -45,7 +50,8 @@ class GraspJobOptions:
             (``kinematics.noise_spec``); None: the isotropic ``input_noise``, as in the paper.
         noise_covariance: with ``noise``, "centre" (the covariance at the facet centre for every
             candidate) or "per-point" (each candidate's own, from the arm's IK).
-        metric: "simox", "ferrari-canny" or "hold-margin" (``GRASP_METRICS``).
+        metric: "hold-margin" (the default: how many times the lift and shake's loads the grasp
+            resists), or the paper's "simox" or "ferrari-canny" (``GRASP_METRICS``).
         seed: seed of the run.
         out: output folder (None: ``out/grasp-<object>-<method>``).
         resume: continue the run in ``out``.
@@ -58,7 +64,7 @@ class GraspJobOptions:
             (``ubotorch.experiments.validation.validate``; 0: none).
     """
 
-    object: str = OBJECT_NAMES[0]
+    object: str = DEFAULT_OBJECT
     method: str = "ubo"
     dims: int = 2
     facet: Optional[int] = None
@@ -66,7 +72,7 @@ class GraspJobOptions:
     init: int = _DEFAULT.loop["n_init"]
     iters: int = _DEFAULT.n_iter
     input_noise: float = _DEFAULT.loop["input_noise_std"]
-    metric: str = "simox"
+    metric: str = "hold-margin"
     seed: int = 0
     out: Optional[str] = None
     resume: bool = False
@@ -77,7 +83,7 @@ class GraspJobOptions:
     quiet: bool = False
     noise: Optional[str] = None
     noise_covariance: str = NOISE_COVARIANCES[0]
-    validate: int = 10
+    validate: int = 50
 
     @property
     def label(self) -> str:

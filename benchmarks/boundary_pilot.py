@@ -20,10 +20,10 @@ import time
 import torch
 
 from ubotorch import BayesianOptimizer
-from ubotorch.config import PRESETS, LoopConfig
+from ubotorch.loop.config import PRESETS, LoopConfig
 from ubotorch.experiments.studies import robust
 from ubotorch.experiments.studies.protocols import ROBUST
-from ubotorch.records import write_atomically
+from ubotorch.loop.records import write_atomically
 
 METHODS = {
     "bo": PRESETS["bo"].replace(boundary="extend", sigma_point_boundary=None, hyperparameters="map"),

@@ -22,7 +22,7 @@ from simulators import GraspObjective
 from ubotorch.evaluation import FailureTolerant, robustness
 from ubotorch.experiments.studies.protocols import GRASP
 from ubotorch.experiments.framework.runs import FIGURES, finished_runs
-from ubotorch.seeding import derive_seed
+from ubotorch.loop.seeding import derive_seed
 
 
 def main(out_dir: str = "results/grasp", target: str = "out/final_samples.json") -> dict:

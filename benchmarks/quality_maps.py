@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 from simulators import GraspObjective, save_quality_map_png
-from simulators.catalog import OBJECT_NAMES
+from simulators.objects.catalog import OBJECT_NAMES
 from ubotorch.experiments.job.landscape import grasp_landscape
 from ubotorch.experiments.studies.protocols import GRASP
 

@@ -20,7 +20,7 @@ from pathlib import Path
 import torch
 
 from ubotorch.experiments.studies import robust
-from ubotorch.records import write_atomically
+from ubotorch.loop.records import write_atomically
 
 
 def rescore(runs_dir: Path, methods, boundary: str) -> dict:

@@ -15,7 +15,7 @@ The chain of maps, all in float64 torch:
    ``J_x⁺ = (J_xᵀ W J_x)⁻¹ J_xᵀ W`` and ``W = diag(1, 1, 1, ℓ², ℓ², ℓ²)`` weighs a radian as ``ℓ``
    metres (default 0.1 m, the hand's size). For d = 6 it is the exact inverse; for (dx, dy) it is
    the in-plane part of the grasp point's displacement, the rest (depth, tilt) being noise the
-   search space cannot express; the 6-DoF robustness check (``simulators.physical``) applies it.
+   search space cannot express; the 6-DoF robustness check (``simulators.grasp.physical``) applies it.
 
 The arm's configuration for a grasp (``PhysicalInputNoise``): the object is placed so that the
 grasp at the facet centre puts the palm exactly at the nominal posture
@@ -218,7 +218,7 @@ class PhysicalInputNoise(nn.Module):
         ik_iterations: DLS steps per evaluation.
         palm_correction: ``4 x 4`` where the hand's palm really is in the frame the pose map
             puts it (identity by default; a PyBullet simulator's is
-            ``palm_frame⁻¹ · palm_in_base``, ``simulators.physical.physical_noise``): the noise,
+            ``palm_frame⁻¹ · palm_in_base``, ``simulators.grasp.physical.physical_noise``): the noise,
             the arm's configuration and the Jacobians all refer to the real palm.
 
     Attributes:

@@ -29,7 +29,7 @@ def facet_geometry(obb: Any, facet: int) -> dict:
     """Read facet ``facet`` of an OBB-like object into plain floats/lists.
 
     Accepts anything with ``facet(i)`` returning an object or mapping with ``center``, ``normal``,
-    ``u_axis``, ``v_axis``, ``half_u`` and ``half_v`` (as ``simulators.bounding_box.OrientedBoundingBox``).
+    ``u_axis``, ``v_axis``, ``half_u`` and ``half_v`` (as ``simulators.objects.bounding_box.OrientedBoundingBox``).
 
     Raises:
         ValueError: if ``facet`` is not in 0..5.

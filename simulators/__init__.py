@@ -1,34 +1,34 @@
-"""Grasp simulation: object catalog, meshes, grasp quality (wrench space, hold margin), the PyBullet simulator, lift and shake.
+"""Grasp simulation: objects, grasp quality, the static PyBullet grasp, the lift-and-shake check.
 
-Names are exported lazily (PEP 562), so ``import simulators.catalog`` (object names, placements)
-loads neither PyBullet nor trimesh; the first use of another name imports its module.
+Sub-packages, each importing only those before it: ``objects`` (the catalog, the objects' shapes,
+bounding boxes), ``quality`` (wrench-space metrics, the hold margin and its LP, quality maps),
+``grasp`` (the PyBullet grasp simulator, its result, the objective, physical pose noise,
+renders) and ``dynamic`` (the lift-and-shake validators in PyBullet and MuJoCo, their engines).
+
+Names are exported lazily (PEP 562), so ``import simulators.objects.catalog`` (object names,
+placements) loads neither PyBullet nor trimesh; the first use of another name imports its module.
 """
 
 from ubotorch.lazy_exports import lazy_exports
 
 __all__, __getattr__, __dir__ = lazy_exports(__name__, {
-    "catalog": ("MESH_OBJECTS", "OBJECT_NAMES", "Placement", "default_placement", "mesh_object_file"),
-    "objects": ("load_mesh", "make_object"),
-    "bounding_box": ("Facet", "OrientedBoundingBox"),
-    "quality": ("METRICS", "GraspQuality", "ObjectWrenchSpace", "contact_wrenches", "evaluate_grasp_quality",
-                "ferrari_canny", "grasp_volume", "object_wrench_space", "simox_quality"),
-    # Not a function hold_margin: the submodule of that name would shadow it once imported.
-    "hold_margin": ("HoldMargin", "HoldMarginScorer", "HoldSettings", "lift_and_shake_loads"),
-    "grasp_result": ("Contact", "GraspResult"),
-    "pybullet_sim": ("PyBulletGraspSimulator",),
-    "render": ("render_grasp",),
-    "objective": ("GraspObjective", "GraspSimulationError", "score_grasps"),
-    "physical": ("noisy_hand_poses", "physical_grasps", "physical_noise", "sigma_point_hand_poses"),
-    "dynamic": ("DynamicGraspValidator",),
-    "dynamic_outcome": ("DynamicOutcome", "unsimulated"),
-    "lift_and_shake": ("LiftAndShake",),
-    "engines": ("ENGINES", "make_validator"),
-    "dynamic_body": ("convex_decomposition",),
-    "dynamic_render": ("render_lift_and_shake",),
+    "objects.catalog": ("MESH_OBJECTS", "OBJECT_NAMES", "Placement", "default_placement", "mesh_object_file"),
+    "objects.shapes": ("load_mesh", "make_object"),
+    "objects.bounding_box": ("Facet", "OrientedBoundingBox"),
+    "quality.wrench_space": ("METRICS", "GraspQuality", "ObjectWrenchSpace", "contact_wrenches",
+                             "evaluate_grasp_quality", "ferrari_canny", "grasp_volume", "object_wrench_space",
+                             "simox_quality"),
+    "quality.hold_margin": ("HoldMargin", "HoldMarginScorer", "HoldSettings", "lift_and_shake_loads"),
+    "quality.maps": ("quality_grid", "quality_map", "save_quality_map_png"),
+    "grasp.result": ("Contact", "GraspResult"),
+    "grasp.pybullet_sim": ("PyBulletGraspSimulator",),
+    "grasp.render": ("render_grasp",),
+    "grasp.objective": ("GraspObjective", "GraspSimulationError", "score_grasps"),
+    "grasp.physical": ("noisy_hand_poses", "physical_grasps", "physical_noise", "sigma_point_hand_poses"),
+    "dynamic.validator": ("DynamicGraspValidator",),
+    "dynamic.outcome": ("DynamicOutcome", "unsimulated"),
+    "dynamic.lift_and_shake": ("LiftAndShake",),
+    "dynamic.engines": ("ENGINES", "make_validator"),
+    "dynamic.body": ("convex_decomposition",),
+    "dynamic.render": ("render_lift_and_shake",),
 }, globals())
-
-# ``quality_map`` names both a submodule and its function: bound eagerly (the module is cheap:
-# NumPy only) so that importing the submodule first cannot shadow the function.
-from simulators.quality_map import quality_grid, quality_map, save_quality_map_png  # noqa: E402
-
-__all__ = sorted([*__all__, "quality_grid", "quality_map", "save_quality_map_png"])

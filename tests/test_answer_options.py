@@ -6,7 +6,7 @@ import torch
 
 from ubotorch import BayesianOptimizer
 from ubotorch.acquisition import UnscentedOutcome
-from ubotorch.config import LoopConfig
+from ubotorch.loop.config import LoopConfig
 
 
 def bowl(x):

@@ -4,7 +4,7 @@ import pytest
 import torch
 
 from ubotorch.acquisition import UnscentedOutcome
-from ubotorch.loop import BayesianOptimizer
+from ubotorch.loop.bayesian_optimizer import BayesianOptimizer
 from ubotorch.unscented import (MonteCarloTransform, SphericalCubatureTransform, UnscentedTransform,
                                 batched_cholesky)
 

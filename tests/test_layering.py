@@ -2,7 +2,9 @@
 
 tests, benchmarks, ubotorch.benchmarks -> ubotorch.experiments -> simulators -> kinematics; the
 ubotorch core imports none of them, and ``import ubotorch`` loads neither PyBullet nor trimesh.
-Inside ubotorch.experiments the sub-packages import one way too (``PARTS_ALLOWED``).
+Inside ubotorch.experiments the sub-packages import one way too (``PARTS_ALLOWED``), and so do
+those of simulators (``SIMULATOR_PARTS_ALLOWED``); of the core, only ``ubotorch.loop`` imports the loop.
+No folder of the three packages holds more than ``MAX_MODULES_PER_FOLDER`` modules.
 """
 import ast
 import subprocess
@@ -29,6 +31,19 @@ PARTS_ALLOWED = {
     "cli": {"cli"},
     "reproduce": {"reproduce", "framework", "reporting", "loops", "studies.protocols"},
 }
+# Inside simulators, which sub-package may import which: the objects and the quality metrics
+# import no other part, the static grasp builds on both, the lift-and-shake check on the grasp.
+SIMULATORS = "simulators"
+SIMULATOR_PARTS_ALLOWED = {
+    "objects": {"objects"},
+    "quality": {"quality"},
+    "grasp": {"grasp", "objects", "quality"},
+    "dynamic": {"dynamic", "grasp", "objects", "quality"},
+    "meshes": {"meshes"},  # the mesh files and the script that writes them
+}
+# The BO loop sits on the rest of the core (models, acquisition, rules, unscented, design, boundary):
+# no core module outside it imports it.
+LOOP = "ubotorch.loop"
 MAX_MODULES_PER_FOLDER = 12
 # The lazy-export helper of every package __init__: standard library only, so every layer may use it.
 EVERY_LAYER_MAY_IMPORT = "ubotorch.lazy_exports"
@@ -132,11 +147,53 @@ def test_the_subpackage_check_has_teeth():
     assert _part_allowed("ubotorch.experiments.studies.grasp", "ubotorch.experiments.framework.spec")
 
 
+def _simulator_part(module: str) -> str:
+    """``grasp`` for ``simulators.grasp.pybullet_sim``; ``""`` for the package ``simulators`` itself."""
+    return module[len(SIMULATORS) + 1:].split(".")[0]
+
+
+def test_simulators_subpackages_import_one_way(graph):
+    inside = [(m, t) for m, targets in graph.items() if m.startswith(SIMULATORS + ".")
+              for t in targets if t.startswith(SIMULATORS + ".")]
+    assert inside, "no imports between the sub-packages of simulators found"
+    wrong = [(m, t) for m, t in inside if not _simulator_part_allowed(m, t)]
+    assert not wrong, f"imports against the simulators' sub-packages' layers: {wrong}"
+
+
+def _simulator_part_allowed(source: str, target: str) -> bool:
+    return _simulator_part(target) in SIMULATOR_PARTS_ALLOWED[_simulator_part(source)]
+
+
+def test_the_simulators_check_has_teeth():
+    assert _simulator_part_allowed("simulators.dynamic.render", "simulators.grasp.render")
+    assert not _simulator_part_allowed("simulators.grasp.pybullet_sim", "simulators.dynamic.validator")
+    assert not _simulator_part_allowed("simulators.quality.hold_margin", "simulators.grasp.result")
+
+
+def test_every_simulator_module_is_in_a_subpackage():
+    # A module at the top of simulators would be a part of its own, unknown to SIMULATOR_PARTS_ALLOWED.
+    assert {_simulator_part(m) for m in _modules() if m.startswith(SIMULATORS + ".")} == set(SIMULATOR_PARTS_ALLOWED)
+
+
+def test_only_the_loop_imports_the_loop(graph):
+    core = [m for m in graph if _layer(m) == "ubotorch"]
+    assert any(m.startswith(LOOP + ".") for m in core)
+    wrong = [(m, t) for m in core if not (m == LOOP or m.startswith(LOOP + ".")) for t in graph[m]
+             if t == LOOP or t.startswith(LOOP + ".")]
+    assert not wrong, f"core modules below the loop import it: {wrong}"
+
+
+def _module_counts():
+    folders = [ROOT / package for package in PACKAGES]
+    folders += [init.parent for package in PACKAGES for init in (ROOT / package).rglob("*/__init__.py")]
+    return {str(folder.relative_to(ROOT)): len([f for f in folder.glob("*.py") if f.name != "__init__.py"])
+            for folder in folders}
+
+
 def test_no_folder_holds_more_than_a_dozen_modules():
-    root = ROOT / "ubotorch" / "experiments"
-    counts = {str(folder.relative_to(ROOT)): len([f for f in folder.glob("*.py") if f.name != "__init__.py"])
-              for folder in [root, *(p for p in root.iterdir() if (p / "__init__.py").exists())]}
-    assert len(counts) > 1 and not {k: v for k, v in counts.items() if v > MAX_MODULES_PER_FOLDER}, counts
+    counts = _module_counts()
+    assert {"ubotorch", "ubotorch/experiments/job", "simulators/grasp", "kinematics"} <= set(counts), counts
+    assert not {k: v for k, v in counts.items() if v > MAX_MODULES_PER_FOLDER}, counts
 
 
 def test_no_library_module_imports_a_cli_module(graph):
@@ -174,7 +231,7 @@ def test_the_helper_every_layer_imports_imports_nothing_of_the_project(graph):
 
 
 def test_import_ubotorch_loads_no_simulator():
-    code = ("import sys, ubotorch, ubotorch.loop, ubotorch.acquisition, ubotorch.unscented, ubotorch.evaluation; "
+    code = ("import sys, ubotorch, ubotorch.loop.bayesian_optimizer, ubotorch.acquisition, ubotorch.unscented, ubotorch.evaluation; "
             "from ubotorch import BayesianOptimizer, RKHS; "
             "print(sorted(m for m in ('pybullet', 'trimesh', 'kinematics', 'simulators', 'ubotorch.experiments', "
             "'botorch') if m in sys.modules))")

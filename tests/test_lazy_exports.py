@@ -29,7 +29,9 @@ def test_a_name_listed_twice_is_refused():
         lazy_exports("package", {"a": ("x",), "b": ("x",)}, {})
 
 
-@pytest.mark.parametrize("package", ["ubotorch", "ubotorch.benchmarks", "kinematics", "simulators"])
+@pytest.mark.parametrize("package", ["ubotorch", "ubotorch.loop", "ubotorch.benchmarks", "kinematics", "simulators",
+                                     "simulators.objects", "simulators.quality", "simulators.grasp",
+                                     "simulators.dynamic"])
 def test_every_exported_name_resolves(package):
     code = (f"import importlib; p = importlib.import_module({package!r}); "
             "missing = [n for n in p.__all__ if getattr(p, n, None) is None]; "

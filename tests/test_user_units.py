@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from ubotorch import BayesianOptimizer, robustness
-from ubotorch.config import LoopConfig
+from ubotorch.loop.config import LoopConfig
 
 BOUNDS = torch.tensor([[-5.0, 0.0], [10.0, 15.0]], dtype=torch.float64)  # Branin's box, not [0, 1]^2
 COVARIANCE = torch.tensor([[0.0025, 0.0010], [0.0010, 0.0016]], dtype=torch.float64)

@@ -11,9 +11,9 @@ from ubotorch.lazy_exports import lazy_exports
 __version__ = "0.1.0"
 
 __all__, __getattr__, __dir__ = lazy_exports(__name__, {
-    "loop": ("BayesianOptimizer",),
-    "result": ("Result",),
-    "config": ("LoopConfig", "PRESETS"),
+    "loop.bayesian_optimizer": ("BayesianOptimizer",),
+    "loop.result": ("Result",),
+    "loop.config": ("LoopConfig", "PRESETS"),
     "acquisition": ("ExpectedImprovement", "LogExpectedImprovement", "PosteriorMean", "ProbabilityOfImprovement",
                     "Unscented", "UnscentedExpectedImprovement", "UnscentedLogExpectedImprovement",
                     "UnscentedOutcome", "UnscentedUpperConfidenceBound", "UpperConfidenceBound",
@@ -22,7 +22,7 @@ __all__, __getattr__, __dir__ = lazy_exports(__name__, {
     "design": ("latin_hypercube", "sobol"),
     "evaluation": ("FailureTolerant", "expected_under_noise", "robustness"),
     "models": ("GP", "Matern52Kernel", "RBFKernel", "fit_map", "sample_hyperparameters"),
-    "optim": ("optimize_acquisition",),
+    "loop.optim": ("optimize_acquisition",),
     "test_functions": ("RKHS", "GaussianMixture"),
     "unscented": ("IntegrationRule", "MonteCarloTransform", "SphericalCubatureTransform", "UnscentedTransform"),
 }, globals())

@@ -5,7 +5,7 @@
 - ``carton.obj``: a 55 x 40 x 110 mm box (a juice carton), standing on z = 0.
 
 Run ``python simulators/meshes/make_meshes.py`` to rewrite them; the simulator loads the files
-(``simulators.objects.load_mesh``) like any user's mesh.
+(``simulators.objects.shapes.load_mesh``) like any user's mesh.
 """
 from pathlib import Path
 

@@ -3,7 +3,7 @@ import json
 
 from ubotorch.experiments.cli import main as cli_main
 from ubotorch.experiments.studies.protocols import ABLATIONS, SYNTHETIC
-from ubotorch.records import JsonLines
+from ubotorch.loop.records import JsonLines
 
 SMOKE = ["--runs", "2", "--init", "3", "--iters", "1", "--workers", "1", "--quiet"]
 

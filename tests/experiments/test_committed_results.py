@@ -13,7 +13,7 @@ from ubotorch.experiments.framework.runner import run_one
 from ubotorch.experiments.framework.spec import canonical_path, load_function, make_specs, same_spec
 from ubotorch.experiments.reporting.report import study_report, write_report
 from ubotorch.experiments.studies.protocols import STUDIES
-from ubotorch.records import JsonLines
+from ubotorch.loop.records import JsonLines
 
 ROOT = Path(__file__).resolve().parents[2]
 RUN_FOLDERS = sorted(p.parent for p in (ROOT / "results").glob("*/runs") if any(p.glob("*.jsonl")))

@@ -13,7 +13,7 @@ import trimesh
 
 from ubotorch.evaluation import expected_under_noise
 from ubotorch.experiments.cli import main as cli_main
-from ubotorch.records import JsonLines
+from ubotorch.loop.records import JsonLines
 
 
 def read_jsonl(path):
@@ -137,7 +137,7 @@ def test_mesh_file_in_three_dimensions(mesh_file, tmp_path, capsys):
 
 
 def test_bad_object_fails_before_any_simulation(tmp_path, monkeypatch, capsys):
-    from simulators.pybullet_sim import PyBulletGraspSimulator
+    from simulators.grasp.pybullet_sim import PyBulletGraspSimulator
 
     def no_grasp(*args, **kwargs):
         raise AssertionError("a grasp was simulated")
@@ -185,7 +185,7 @@ def test_killed_run_resumes_to_the_same_evaluations(mesh_file, tmp_path):
 
 
 def test_failed_simulation_is_recorded_and_the_run_goes_on(tmp_path, monkeypatch):
-    from simulators.pybullet_sim import PyBulletGraspSimulator
+    from simulators.grasp.pybullet_sim import PyBulletGraspSimulator
 
     grasp, calls = PyBulletGraspSimulator.grasp, []
 

@@ -3,7 +3,7 @@ import json
 
 import pytest
 
-from simulators.hold_margin import HoldMarginScorer, HoldSettings
+from simulators.quality.hold_margin import HoldMarginScorer, HoldSettings
 from ubotorch.experiments.cli import main as cli_main
 from ubotorch.experiments.job.grasp_margin import cannot_hold_line, hold_record, margin_line
 

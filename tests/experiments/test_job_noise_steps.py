@@ -11,7 +11,7 @@ from ubotorch.experiments.job.grasp_job import build_objective, run_grasp_job, w
 from ubotorch.experiments.job.grasp_options import GraspJobOptions
 from ubotorch.experiments.job.grasp_trials import PhysicalTrials
 from ubotorch.experiments.job.landscape import expected_under_covariance
-from ubotorch.seeding import derive_seed
+from ubotorch.loop.seeding import derive_seed
 
 
 def test_a_diagonal_covariance_gives_the_isotropic_closed_form():

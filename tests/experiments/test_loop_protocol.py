@@ -6,8 +6,8 @@ pytest.importorskip("botorch")
 
 from ubotorch import PRESETS, BayesianOptimizer  # noqa: E402
 from ubotorch.experiments.loops.botorch_loop import BoTorchRobustLoop  # noqa: E402
-from ubotorch.loop_protocol import Loop  # noqa: E402
-from ubotorch.records import JsonLines  # noqa: E402
+from ubotorch.loop.protocol import Loop  # noqa: E402
+from ubotorch.loop.records import JsonLines  # noqa: E402
 
 BOUNDS = torch.tensor([[0.0, -1.0], [2.0, 1.0]], dtype=torch.float64)
 CONFIG = PRESETS["ubo"].replace(n_init=3, input_noise_std=0.05, hyperparameters="map", seed=11, raw_samples=64,

@@ -12,7 +12,7 @@ from ubotorch.experiments.loops.methods import METHODS, method_preset
 from ubotorch.experiments.studies.protocols import ROBUST, ROBUST_SMOKE, STUDIES
 from ubotorch.experiments.reporting.robust_report import read_curves, summarize, write_table
 from ubotorch.experiments.framework.spec import RunSpec, make_specs
-from ubotorch.records import JsonLines, RobustnessRecord, parse_record
+from ubotorch.loop.records import JsonLines, RobustnessRecord, parse_record
 from ubotorch.unscented import UnscentedTransform
 
 PNG = b"\x89PNG\r\n\x1a\n"

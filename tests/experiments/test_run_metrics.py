@@ -6,7 +6,7 @@ import torch
 from ubotorch.experiments.framework.run import record_metrics, run_one
 from ubotorch.experiments.framework.runs import finished_runs
 from ubotorch.experiments.framework.spec import Problem, RunSpec
-from ubotorch.records import RobustnessRecord, parse_record
+from ubotorch.loop.records import RobustnessRecord, parse_record
 
 
 def make_problem(name: str) -> Problem:

@@ -19,8 +19,8 @@ from ubotorch.experiments.cli import main as cli_main
 from ubotorch.experiments.framework.runner import run_all, run_one
 from ubotorch.experiments.framework.runs import update_experiment
 from ubotorch.experiments.framework.spec import RunSpec
-from ubotorch.records import JsonLines
-from ubotorch.seeding import derive_seed
+from ubotorch.loop.records import JsonLines
+from ubotorch.loop.seeding import derive_seed
 
 
 def read_jsonl(path):

@@ -6,7 +6,7 @@ import pytest
 from ubotorch.experiments.cli import main as cli_main
 from ubotorch.experiments.studies.protocols import STUDIES, SYNTHETIC
 from ubotorch.experiments.framework.spec import make_specs
-from ubotorch.records import JsonLines
+from ubotorch.loop.records import JsonLines
 
 
 def read_jsonl(path):

@@ -26,7 +26,7 @@ def grasp_speed(object_name: str = "bottle", count: int = 400, seed: int = 0,
     contacts gets no quality).
 
     Args:
-        object_name: a catalogue object (``simulators.catalog``).
+        object_name: a catalogue object (``simulators.objects.catalog``).
         count: number of random poses (>= 1).
         seed: seed of the poses.
         log: called with one line when the simulator is ready.
@@ -35,8 +35,8 @@ def grasp_speed(object_name: str = "bottle", count: int = 400, seed: int = 0,
         object, facet, thumb, count, grasps_per_second, ms_per_grasp, split_ms (stage -> ms per
         grasp), split_share (stage -> fraction of the staged time), collided, scored, positive.
     """
-    from simulators.pybullet_sim import PyBulletGraspSimulator
-    from simulators.quality import evaluate_grasp_quality
+    from simulators.grasp.pybullet_sim import PyBulletGraspSimulator
+    from simulators.quality.wrench_space import evaluate_grasp_quality
 
     if int(count) < 1:
         raise ValueError(f"count must be >= 1, got {count!r}")

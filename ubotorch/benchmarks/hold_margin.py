@@ -59,8 +59,8 @@ def hold_margin_speed(object_name: str = "glass", count: int = 200, rounds: int 
         scored (grasps with >= 2 contacts), margin_ms (Jacobians and programme per scored grasp,
         from the batched re-scoring), jacobian_ms_batched, margins_per_second, holding (alpha >= 1).
     """
-    from simulators.hold_margin import hold_quality
-    from simulators.pybullet_sim import PyBulletGraspSimulator
+    from simulators.quality.hold_margin import hold_quality
+    from simulators.grasp.pybullet_sim import PyBulletGraspSimulator
 
     if int(count) < 1 or int(rounds) < 1:
         raise ValueError(f"count and rounds must be >= 1, got {count!r} and {rounds!r}")

@@ -29,7 +29,7 @@ def lift_and_shake_speed(object_name: str = "glass", count: int = 5, seed: int =
         ImportError: PyBullet is missing.
     """
     from simulators import PyBulletGraspSimulator
-    from simulators.engines import ENGINES, engine_available, make_validator
+    from simulators.dynamic.engines import ENGINES, engine_available, make_validator
 
     if int(count) < 1:
         raise ValueError(f"count must be >= 1, got {count!r}")

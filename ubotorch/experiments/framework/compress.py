@@ -2,7 +2,7 @@
 
 Every ``runs/*.jsonl`` (run files and loop logs, finished or not) becomes ``*.jsonl.xz``, its
 lines in the format the current code writes (evaluation lines without the lengthscales their raw
-state determines, :func:`ubotorch.records.lean_evaluation`), and compacted files written before
+state determines, :func:`ubotorch.loop.records.lean_evaluation`), and compacted files written before
 that format are rewritten in it. Reports read both forms the same way and a compacted unfinished
 run resumes (its files are inflated back on the first append), so a folder reports and continues
 as before.
@@ -14,7 +14,7 @@ import json
 import lzma
 from pathlib import Path
 
-from ubotorch.records import JsonLines, lean_evaluation, write_atomically
+from ubotorch.loop.records import JsonLines, lean_evaluation, write_atomically
 
 __all__ = ["compress_folder", "configure_parser", "main"]
 

@@ -18,7 +18,7 @@ from typing import Any, Dict, Tuple
 
 import torch
 
-from ubotorch.records import DoneRecord, ErrorRecord, write_atomically
+from ubotorch.loop.records import DoneRecord, ErrorRecord, write_atomically
 
 from .run import failure, run_safely
 from .runs import run_files

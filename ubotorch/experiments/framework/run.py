@@ -16,9 +16,9 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 import torch
 
-from ubotorch.records import DoneRecord, ErrorRecord, EvaluationRecord, RobustnessRecord, SpecRecord
+from ubotorch.loop.records import DoneRecord, ErrorRecord, EvaluationRecord, RobustnessRecord, SpecRecord
 from ubotorch.robustness_summary import sampled_robustness
-from ubotorch.seeding import robustness_seed
+from ubotorch.loop.seeding import robustness_seed
 
 from .runs import exclusive_lock, run_files
 from .spec import Problem, RunSpec, load_problem, same_spec
@@ -79,7 +79,7 @@ class _Robustness:
 
 
 def _make_optimizer(spec: RunSpec, problem: Problem, log):
-    from ubotorch.loop import BayesianOptimizer  # the loop imports the whole model stack
+    from ubotorch.loop.bayesian_optimizer import BayesianOptimizer  # the loop imports the whole model stack
 
     from ubotorch.experiments.loops.methods import method_driver
 

@@ -4,7 +4,7 @@ Under ``out_dir/runs/`` every run has two JSON-lines files (``stem = problem-met
 
 - ``stem.loop.jsonl``: the BO loop's own log, from which ``BayesianOptimizer.resume`` continues;
 - ``stem.jsonl``: the run file: a ``spec`` line, one ``robustness`` line per BO iteration,
-  ``error`` lines for failed attempts and a final ``done`` line (``ubotorch.records``).
+  ``error`` lines for failed attempts and a final ``done`` line (``ubotorch.loop.records``).
 
 A finished run's two files are compacted to ``stem.jsonl.xz`` and ``stem.loop.jsonl.xz``
 (:func:`compact_run`); every reader takes either form.
@@ -28,7 +28,7 @@ try:  # POSIX; elsewhere nothing is locked
 except ImportError:  # pragma: no cover - Windows
     fcntl = None
 
-from ubotorch.records import COMPRESSED_SUFFIX, DoneRecord, JsonLines, RobustnessRecord, write_atomically
+from ubotorch.loop.records import COMPRESSED_SUFFIX, DoneRecord, JsonLines, RobustnessRecord, write_atomically
 
 from .spec import RunSpec
 

@@ -1,6 +1,6 @@
 """What a run is: the problem it optimises and its :class:`RunSpec` (method, index, protocol).
 
-A run's loop options are a :class:`~ubotorch.config.LoopConfig`: the method's preset
+A run's loop options are a :class:`~ubotorch.loop.config.LoopConfig`: the method's preset
 (``PRESETS["bo"]`` or ``PRESETS["ubo"]``) with the protocol's options on top and the seed derived
 from (problem, run, base seed), so BO and UBO of one index share their initial design.
 """
@@ -13,8 +13,8 @@ from typing import TYPE_CHECKING, Any, Callable, Dict, List, Optional, Sequence
 
 from torch import Tensor
 
-from ubotorch.config import LoopConfig
-from ubotorch.seeding import derive_seed
+from ubotorch.loop.config import LoopConfig
+from ubotorch.loop.seeding import derive_seed
 
 from ubotorch.experiments.loops.methods import method_names, method_preset
 
@@ -74,7 +74,7 @@ class RunSpec:
 
     Attributes:
         problem: problem name, passed to ``factory``.
-        method: a preset name (``"bo"`` or ``"ubo"``, ``ubotorch.config.PRESETS``) or a method of
+        method: a preset name (``"bo"`` or ``"ubo"``, ``ubotorch.loop.config.PRESETS``) or a method of
             ``ubotorch.experiments.loops.methods.METHODS`` (the robust study's).
         run: run index; with ``problem`` and ``base_seed`` it fixes the seed.
         factory: ``"module:function"``; ``function(problem) -> Problem`` is called in the worker

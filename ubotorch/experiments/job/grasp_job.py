@@ -21,11 +21,11 @@ from typing import Any, Callable, Dict, List, Optional
 import numpy as np
 import torch
 
-from ubotorch.config import PRESETS
+from ubotorch.loop.config import PRESETS
 from ubotorch.evaluation import perturb
-from ubotorch.loop import BayesianOptimizer, Result
+from ubotorch.loop.bayesian_optimizer import BayesianOptimizer, Result
 from ubotorch.robustness_summary import summarize_robustness
-from ubotorch.seeding import derive_seed
+from ubotorch.loop.seeding import derive_seed
 
 from .grasp_options import GraspJobOptions
 from .landscape import Landscape, grasp_landscape
@@ -103,7 +103,7 @@ def physical_model(options: GraspJobOptions, objective):
     """The ``--noise`` model of the job's simulator (None without ``--noise``)."""
     if options.noise is None:
         return None
-    from simulators.physical import physical_noise
+    from simulators.grasp.physical import physical_noise
 
     return physical_noise(objective.simulator, options.noise, per_point=options.noise_covariance == "per-point")
 

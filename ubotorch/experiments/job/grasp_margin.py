@@ -1,7 +1,7 @@
 """The main job's hold margin of a grasp: how many times the lift-and-shake loads it resists.
 
 Whatever metric the job optimises, its answer and its best observation are re-grasped once at
-their nominal pose and scored with ``simulators.hold_margin`` on the contacts of that closing,
+their nominal pose and scored with ``simulators.quality.hold_margin`` on the contacts of that closing,
 so ``result.json`` says whether the answer can hold (α ≥ 1) and what limits it.
 """
 from __future__ import annotations
@@ -20,7 +20,7 @@ def _scorer(objective) -> Any:
     if own is not None:
         return own
     if getattr(objective, "_hold_scorer", None) is None:
-        from simulators.hold_margin import HoldMarginScorer
+        from simulators.quality.hold_margin import HoldMarginScorer
 
         objective._hold_scorer = HoldMarginScorer(simulator.hand, simulator.mesh, simulator.link_in_base)
     return objective._hold_scorer
@@ -34,7 +34,7 @@ def hold_record(objective, x: List[float]) -> Dict[str, Any]:
         torsional_friction_m, and "holds" (alpha >= 1); ``{"error": message}`` when the object's
         mesh has no volume (no mass) or the grasp cannot be simulated.
     """
-    from simulators.hold_margin import object_mass
+    from simulators.quality.hold_margin import object_mass
 
     try:
         scorer = _scorer(objective)

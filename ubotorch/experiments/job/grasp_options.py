@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple
 
 from kinematics.noise_spec import parse_noise
-from simulators.catalog import MESH_OBJECTS, OBJECT_NAMES
+from simulators.objects.catalog import MESH_OBJECTS, OBJECT_NAMES
 
 _NAMED = (*OBJECT_NAMES, *MESH_OBJECTS)
 
@@ -31,7 +31,7 @@ NOISE_COVARIANCES = ("centre", "per-point")
 DEFAULT_OBJECT = "bunny"
 # The paper's budget and pose noise, the same for every object of the grasp study.
 _DEFAULT = GRASP[OBJECT_NAMES[0]]
-#: ``simulators.quality.METRICS``, spelled out: importing it would load SciPy before the options are checked.
+#: ``simulators.quality.wrench_space.METRICS``, spelled out: importing it would load SciPy before the options are checked.
 GRASP_METRICS = ("simox", "ferrari-canny", "hold-margin")
 
 
@@ -41,7 +41,7 @@ class GraspJobOptions:
 
     Attributes:
         object: a built-in object name or a mesh file.
-        method: "ubo" (safe) or "bo" (``ubotorch.config.PRESETS``).
+        method: "ubo" (safe) or "bo" (``ubotorch.loop.config.PRESETS``).
         dims: pose parameters optimised, 2..6 (dx dy [dz rx ry rz]).
         facet, thumb: OBB facet 0..5 and thumb direction 0..3 (None: the object's default).
         init, iters: initial Latin-hypercube grasps and BO iterations after them.

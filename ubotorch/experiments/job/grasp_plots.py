@@ -8,7 +8,7 @@ from typing import Dict, Sequence
 
 import numpy as np
 
-from ubotorch.records import EvaluationRecord
+from ubotorch.loop.records import EvaluationRecord
 
 from .landscape import Landscape
 
@@ -143,7 +143,7 @@ def sigma_hand_poses(job) -> np.ndarray:
     Isotropic noise: the 2d + 1 unscented points of the parameters (sigma_x, reset into the cube)
     through the pose map. Physical noise: the 2·6 + 1 unscented palm perturbations
     ``exp((±√(6+κ) L e_i)^)`` of the palm covariance at the grasp, applied in all six degrees of
-    freedom (``simulators.physical.sigma_point_hand_poses``).
+    freedom (``simulators.grasp.physical.sigma_point_hand_poses``).
     """
     import torch
 
@@ -151,7 +151,7 @@ def sigma_hand_poses(job) -> np.ndarray:
 
     simulator, x = job.objective.simulator, torch.tensor(job.chosen.x, dtype=torch.float64)
     if job.physical is not None:
-        from simulators.physical import sigma_point_hand_poses
+        from simulators.grasp.physical import sigma_point_hand_poses
 
         return sigma_point_hand_poses(simulator, job.physical, x)
     dims = len(job.chosen.x)
@@ -210,7 +210,7 @@ def plot_sigma_points(job, path: os.PathLike) -> None:
 
 def plot_lift_and_shake(job, path: os.PathLike) -> None:
     """The strip of the chosen grasp's own lift-and-shake trial, titled with its noisy trials' success."""
-    from simulators.dynamic_render import save_strip
+    from simulators.dynamic.render import save_strip
 
     from ubotorch.experiments.validation.validate import strip_title
 

@@ -1,6 +1,6 @@
 """Lift-and-shake trials of the main job's answer under a ``--noise`` job's physical noise.
 
-Trial ``i`` puts the hand's base at ``simulators.physical.noisy_hand_poses(simulator, model, x, 1,
+Trial ``i`` puts the hand's base at ``simulators.grasp.physical.noisy_hand_poses(simulator, model, x, 1,
 derive_seed("validate", seed, i))``: one 6-DoF palm error per trial, drawn from the same model the
 robustness check uses, seeded by (seed, i) so that a validation grown from N to M trials keeps its
 first N (as the isotropic trials of ``validation.validate.trial_params`` do).
@@ -15,7 +15,7 @@ from typing import Any, Dict, Sequence, Tuple
 
 import numpy as np
 
-from ubotorch.seeding import derive_seed
+from ubotorch.loop.seeding import derive_seed
 
 __all__ = ["PhysicalTrials"]
 
@@ -24,7 +24,7 @@ class PhysicalTrials:
     """A ``perturbation`` of ``validation.validate.run_trials``: trials under a physical noise model.
 
     Args:
-        model: ``simulators.physical.physical_noise`` of the validator's simulator.
+        model: ``simulators.grasp.physical.physical_noise`` of the validator's simulator.
         noise: the ``--noise`` string (the trial file's header records it).
     """
 
@@ -34,13 +34,13 @@ class PhysicalTrials:
 
     def hand_pose(self, simulator, x: Sequence[float], seed: int, index: int) -> np.ndarray:
         """The 4 x 4 hand base pose (object frame) of trial ``index`` around grasp ``x``."""
-        from simulators.physical import noisy_hand_poses
+        from simulators.grasp.physical import noisy_hand_poses
 
         return noisy_hand_poses(simulator, self.model, list(x), 1, derive_seed("validate", seed, index))[0]
 
     def __call__(self, validator, x: Sequence[float], seed: int, index: int) -> Tuple[Dict[str, Any], Any]:
         """``({"params", "hand_pose"}, DynamicOutcome)`` of trial ``index``; a failed simulation is a failed trial."""
-        from simulators.dynamic import DynamicOutcome
+        from simulators.dynamic.validator import DynamicOutcome
 
         started, pose = time.perf_counter(), self.hand_pose(validator.simulator, x, seed, index)
         fields = {"params": [float(v) for v in x], "hand_pose": pose.tolist()}

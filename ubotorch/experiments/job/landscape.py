@@ -1,7 +1,7 @@
 """A facet's grasp landscape on a grid and its robust optimum under the input noise.
 
 One code path for the main job's quality map, the robust-optimum benchmark and the committed
-quality maps: the true quality on the (dx, dy) grid of cell centres (``simulators.quality_map.
+quality maps: the true quality on the (dx, dy) grid of cell centres (``simulators.quality.maps.
 quality_grid``), failures scored as the grasp protocol says, and its exact expectation under the
 noise: ``ubotorch.evaluation.expected_under_noise`` for the isotropic sigma_x, :func:`expected_under_covariance`
 for a correlated Gaussian (a ``--noise`` job's parameter covariance).
@@ -132,7 +132,7 @@ def grasp_landscape(objective: Callable, resolution: int, std: float, dims: int 
     Returns:
         The :class:`Landscape`.
     """
-    from simulators.quality_map import quality_grid
+    from simulators.quality.maps import quality_grid
 
     tolerant = FailureTolerant(objective, GRASP_LOOP["on_failure"])
 

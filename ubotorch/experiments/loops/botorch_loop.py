@@ -18,7 +18,7 @@ at every candidate. The answer after every evaluation is the evaluated point wit
 (fully Bayesian: of the mean over the sampled models).
 
 :class:`BoTorchRobustLoop` implements the loop protocol of ``BayesianOptimizer``
-(``ubotorch.loop_protocol.Loop``: ask / tell, ``run``, the failure policy, the exploration while
+(``ubotorch.loop.protocol.Loop``: ask / tell, ``run``, the failure policy, the exploration while
 every value is equal, the JSON-lines log of ``EvaluationRecord``s and ``resume``). The initial
 design is ubotorch's (the same Latin hypercube for the same seed), and every
 random choice is seeded by (seed, evaluation, stream), so a resumed run continues with the
@@ -36,11 +36,11 @@ from typing import Any, Optional, Union
 import torch
 from torch import Tensor
 
-from ubotorch.config import LoopConfig
-from ubotorch.loop_protocol import Loop
-from ubotorch.records import EvaluationRecord, JsonLines
-from ubotorch.result import Result
-from ubotorch.seeding import Stream, stream_seed
+from ubotorch.loop.config import LoopConfig
+from ubotorch.loop.protocol import Loop
+from ubotorch.loop.records import EvaluationRecord, JsonLines
+from ubotorch.loop.result import Result
+from ubotorch.loop.seeding import Stream, stream_seed
 
 __all__ = ["BoTorchRobustLoop", "GRADIENT_BATCH_LIMIT", "INIT_BATCH_LIMIT", "NUTS_SETTINGS", "make_optimizer"]
 

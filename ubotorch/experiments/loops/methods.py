@@ -1,6 +1,6 @@
 """The methods a run can name, beyond the core presets: the robust study's table.
 
-A run's ``method`` is a key of ``ubotorch.config.PRESETS`` (run by ``BayesianOptimizer``) or of
+A run's ``method`` is a key of ``ubotorch.loop.config.PRESETS`` (run by ``BayesianOptimizer``) or of
 :data:`METHODS` here: a ``LoopConfig`` preset for ubotorch's loop with the integration rules and
 hyperparameter treatment of the study, or a BoTorch method, run by the driver of
 ``ubotorch.experiments.loops.botorch_loop`` (which reads from the preset only what it shares: the
@@ -14,7 +14,7 @@ import functools
 import importlib.util
 from typing import Any, Callable, Dict, List, Optional, Tuple
 
-from ubotorch.config import PRESETS, LoopConfig
+from ubotorch.loop.config import PRESETS, LoopConfig
 
 __all__ = ["METHODS", "Method", "method_driver", "method_names", "method_preset", "missing_requirements"]
 

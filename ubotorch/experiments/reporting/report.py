@@ -27,7 +27,7 @@ from scipy import stats
 
 from ubotorch.experiments.studies.protocols import PAPER_TABLE1, STUDIES
 from .report_files import ReportRefused, guard_summary, write_figure, write_json, write_text
-from ubotorch.records import JsonLines
+from ubotorch.loop.records import JsonLines
 
 from ubotorch.experiments.framework.runs import FIGURES, FinishedRun, finished_runs, read_experiment, run_file_paths
 from ubotorch.experiments.framework.spec import canonical_path, load_function

@@ -12,7 +12,7 @@ import os
 from pathlib import Path
 from typing import Any, Union
 
-from ubotorch.records import write_atomically
+from ubotorch.loop.records import write_atomically
 
 __all__ = ["ReportRefused", "guard_summary", "run_count", "write_figure", "write_json", "write_text"]
 

@@ -25,7 +25,7 @@ from typing import Any, Dict, List, Sequence, Tuple, Union
 
 import numpy as np
 
-from ubotorch.records import JsonLines, RobustnessRecord
+from ubotorch.loop.records import JsonLines, RobustnessRecord
 
 from .report import without_nan, confidence_interval, paired_tests
 from .report_files import guard_summary, write_figure, write_json, write_text

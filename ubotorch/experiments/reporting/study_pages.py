@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Callable, Dict, List, Sequence, Tuple
 
 from . import study_tables as tables
-from ubotorch.records import write_atomically
+from ubotorch.loop.records import write_atomically
 
 __all__ = ["PAGES", "StudyPage", "build_page", "configure_parser", "headline_table", "main", "write_page"]
 

@@ -43,7 +43,7 @@ def make_problem(name: str) -> Problem:
         problem.name, problem.label = name, protocol.label
         return problem
     from simulators import GraspObjective
-    from simulators.catalog import Placement
+    from simulators.objects.catalog import Placement
 
     options = dict(protocol.simulator)
     if "untuned" in options:

@@ -2,7 +2,7 @@
 
 ``ubotorch reproduce beyond`` runs BO against UBO under the paper's grasp protocol
 (``protocols.BEYOND``) on the bottle and the glass with the full 6-D pose (dx, dy, dz, rx, ry, rz,
-``kinematics.GraspPose``) and on two objects read from mesh files (``simulators.catalog.
+``kinematics.GraspPose``) and on two objects read from mesh files (``simulators.objects.catalog.
 MESH_OBJECTS``: the Stanford bunny that PyBullet ships, a juice carton) with the 2-D placement.
 ``ubotorch validate`` of the study's folder then lifts and shakes every answer.
 """

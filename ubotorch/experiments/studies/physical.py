@@ -5,7 +5,7 @@ BO and UBO with the paper's isotropic sigma_x (problem ``<object>~isotropic``) a
 unscented transform uses the covariance of the arm's encoder noise mapped into the grasp
 parameters (``<object>~physical``, ``kinematics.noise``). Every incumbent is measured the same way
 for all three: re-simulated under the physical noise in all six degrees of freedom
-(``simulators.physical``), the pose errors shared by the runs of one index.
+(``simulators.grasp.physical``), the pose errors shared by the runs of one index.
 """
 from __future__ import annotations
 
@@ -42,7 +42,7 @@ def physical_robustness(objective: Any, x, model, num_samples: int = 100, seed: 
     Args:
         objective: a ``GraspObjective`` (or its simulator).
         x: grasp parameters (d,) in [0, 1]^d.
-        model: ``simulators.physical.physical_noise`` of the objective's simulator.
+        model: ``simulators.grasp.physical.physical_noise`` of the objective's simulator.
         num_samples: noisy grasps N.
         seed: seed of the pose errors.
         on_failure: the quality a failed simulation scores.
@@ -52,7 +52,7 @@ def physical_robustness(objective: Any, x, model, num_samples: int = 100, seed: 
         ``ubotorch.robustness_summary.summarize_robustness`` of the N qualities: the profile,
         ``force_closure`` (share of the N grasps in force closure), ``samples`` and ``failed``.
     """
-    from simulators.physical import physical_grasps
+    from simulators.grasp.physical import physical_grasps
 
     grasps = physical_grasps(objective, x, model, num_samples, seed, on_failure, tick)
     return summarize_robustness(grasps["values"], grasps["force_closure"], grasps["failed"])
@@ -61,7 +61,7 @@ def physical_robustness(objective: Any, x, model, num_samples: int = 100, seed: 
 def make_problem(name: str) -> Problem:
     """The problem ``<object>~isotropic|physical|physical-pp`` of ``protocols.PHYSICAL``."""
     from simulators import GraspObjective
-    from simulators.physical import physical_noise
+    from simulators.grasp.physical import physical_noise
 
     if name not in PHYSICAL:
         raise ValueError(f"problem must be one of {sorted(PHYSICAL)}, got {name!r}")
@@ -93,13 +93,13 @@ def final_force_closure(out_dir: Union[str, Path], runs) -> Dict[str, float]:
     A run file's done record holds it (the problem's ``metrics``); one written before records
     carried metrics keeps mean / worst / std only, so its final measure is re-simulated: the same
     answer, the same seed and samples as the runner's last iteration
-    (``ubotorch.seeding.robustness_seed``), hence the same grasps; the recomputed mean must
+    (``ubotorch.loop.seeding.robustness_seed``), hence the same grasps; the recomputed mean must
     equal the recorded one (checked, 1e-9). Cached in ``force_closure.json`` by answer.
 
     Raises:
         RuntimeError: a recomputed mean differs from the run file's (the grasps would not be the same).
     """
-    from ubotorch.seeding import robustness_seed
+    from ubotorch.loop.seeding import robustness_seed
 
     path = Path(out_dir) / FORCE_CLOSURE_FILE
     cache = json.loads(path.read_text()) if path.exists() else {}

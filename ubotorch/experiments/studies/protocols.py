@@ -1,7 +1,7 @@
 """The experiments' protocols and the paper's numbers, as data (REFERENCE sections 2 and 4).
 
 Everything that defines a reproduction lives here once: per problem, the loop options on top of
-the method's preset (``ubotorch.config.PRESETS``), the budget and the robustness measure; the
+the method's preset (``ubotorch.loop.config.PRESETS``), the budget and the robustness measure; the
 studies (``ubotorch reproduce NAME``) that run them; and the paper's Table 1.
 """
 from __future__ import annotations
@@ -10,7 +10,7 @@ import dataclasses
 import math
 from typing import Any, Dict, Optional, Tuple
 
-from simulators.catalog import MESH_OBJECTS, OBJECT_NAMES
+from simulators.objects.catalog import MESH_OBJECTS, OBJECT_NAMES
 
 __all__ = ["BEYOND", "GRASP", "GRASP_OBJECTS", "PAPER_TABLE1", "PHYSICAL", "PHYSICAL_NOISE", "Protocol", "ROBUST",
            "ROBUST_EXTEND", "ROBUST_SMOKE", "STUDIES", "SYNTHETIC", "Study"]
@@ -26,7 +26,7 @@ class Protocol:
         loop: ``LoopConfig`` options on top of the method's preset (n_init, input noise, ...).
         robustness_samples: Monte Carlo samples of the incumbent's robustness per iteration.
         final_robustness_samples: samples at the last iteration (the table's figures).
-        methods: the presets run on it (``ubotorch.config.PRESETS``), paired by run index.
+        methods: the presets run on it (``ubotorch.loop.config.PRESETS``), paired by run index.
         seed_problem: the problem whose seeds its runs share (None: its own name).
         simulator: ``GraspObjective`` keyword arguments (grasp problems only).
     """
@@ -128,7 +128,7 @@ ABLATION_VARIANTS: Dict[Tuple[str, str], Tuple[str, Dict[str, Any], Tuple[str, .
     ("bottle", "zero-mean"): ("Bottle, GP prior mean 0", {"prior_mean": "zero"}, ("bo", "ubo"), {}),
     ("glass", "zero-mean"): ("Glass, GP prior mean 0", {"prior_mean": "zero"}, ("bo", "ubo"), {}),
     # Untuned placements: a seeded draw of (object, facet, thumb), at the object-independent
-    # reach, lateral offset and stand-off of simulators.catalog.Placement().
+    # reach, lateral offset and stand-off of simulators.objects.catalog.Placement().
     # (random.Random(0): choice of the object, randrange(6) facet, randrange(4) thumb, twice.)
     ("drill", "untuned-f3t0"): ("Drill, facet 3, thumb 0, untuned", {}, ("bo", "ubo"), {"untuned": (3, 0)}),
     ("glass", "untuned-f4t3"): ("Glass, facet 4, thumb 3, untuned", {}, ("bo", "ubo"), {"untuned": (4, 3)}),
@@ -163,7 +163,7 @@ PHYSICAL: Dict[str, Protocol] = {
 
 # --- Beyond the paper: the grasp protocol (40 LHS + 60 iterations, sigma_x = 0.03 on
 # every parameter, MCMC hyperparameters) on 6-D poses (dx, dy, dz, rx, ry, rz) of the bottle and the
-# glass, and on the 2-D placement of two objects loaded from mesh files (simulators.catalog.MESH_OBJECTS).
+# glass, and on the 2-D placement of two objects loaded from mesh files (simulators.objects.catalog.MESH_OBJECTS).
 # Each problem has its own seeds. simulator: GraspObjective keyword arguments.
 # The 6-D ranges: with the authors' +-45 degrees and +-2 cm about the 5 mm stand-off, 0.5 % of
 # uniform poses score above 0 (76 % collide at the approach; 200 poses per object), so a 40-point

@@ -3,7 +3,7 @@
 Per object, ``grasps`` static grasps are chosen across the static-quality range: ``4 x grasps``
 uniform parameter draws (seeded) are grasped statically, the approach collisions dropped, and the
 grasps at evenly spaced quality ranks kept. Each runs the same lift-and-shake protocol in PyBullet
-and in MuJoCo (``simulators.engines``). The summary gives, overall, per class (light: glass, mug,
+and in MuJoCo (``simulators.dynamic.engines``). The summary gives, overall, per class (light: glass, mug,
 bunny, carton; heavy: bottle, drill) and per object, the agreement of held / dropped, the
 counts of each disagreement, and Spearman's rank correlation of the two engines' slips. The
 JSON file is rewritten (atomically) after every object, and a rerun keeps the objects it holds.
@@ -18,7 +18,7 @@ from typing import Any, Callable, Dict, List, Optional, Sequence
 
 import numpy as np
 
-from ubotorch.records import write_atomically
+from ubotorch.loop.records import write_atomically
 
 __all__ = ["CLASSES", "calibrate", "choose_grasps", "engine_agreement"]
 
@@ -95,7 +95,7 @@ def calibrate(out: os.PathLike, grasps: int = 60, objects: Optional[Sequence[str
     """
     from simulators import LiftAndShake, PyBulletGraspSimulator, make_validator
 
-    from ubotorch.seeding import derive_seed
+    from ubotorch.loop.seeding import derive_seed
 
     protocol = LiftAndShake() if protocol is None else protocol
     objects = list(objects) if objects else [name for names in CLASSES.values() for name in names]

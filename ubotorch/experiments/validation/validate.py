@@ -3,7 +3,7 @@
 One answer ``x`` gets N trials: trial ``i`` grasps at ``x + σ ε_i`` (``ubotorch.evaluation.perturb``:
 the paper's normalised noise and reset rule, one draw per trial seeded by (seed, i), so a
 validation grown from N to M trials keeps its first N) and runs the lift and shake
-(``simulators.dynamic``). The summary is the success rate with its 95 % Wilson score interval,
+(``simulators.dynamic.validator``). The summary is the success rate with its 95 % Wilson score interval,
 the static qualities of the same trials and their correlation with success (point-biserial:
 Pearson's r between held in {0, 1} and the static quality).
 
@@ -33,8 +33,8 @@ import numpy as np
 import torch
 
 from ubotorch.evaluation import perturb
-from ubotorch.records import JsonLines
-from ubotorch.seeding import derive_seed
+from ubotorch.loop.records import JsonLines
+from ubotorch.loop.seeding import derive_seed
 
 __all__ = ["FIGURE_FILE", "STRIP_FILE", "SUMMARY_FILE", "TRIALS_FILE", "ValidationInputError", "point_biserial", "run_trials",
            "strip_title", "summarize_trials", "trial_params", "validate_answer", "validate_result", "validate_runs",
@@ -102,7 +102,7 @@ def run_trials(validator, x: Sequence[float], noise: float, trials: int, seed: i
     """The first ``trials`` trial records of answer ``x``; those already in ``path`` are not rerun.
 
     Args:
-        validator: a ``simulators.dynamic.DynamicGraspValidator``.
+        validator: a ``simulators.dynamic.validator.DynamicGraspValidator``.
         x: the answer (normalised parameters).
         noise: σ of the input noise (normalised units).
         trials: N.
@@ -181,7 +181,7 @@ def validate_answer(validator, x: Sequence[float], noise: float, trials: int, se
     """:func:`run_trials` and :func:`summarize_trials` of ``x``, plus the trial of ``x`` itself.
 
     With ``pictures`` the noise-free trial is the pictured one: its pictures are in
-    ``validator.frames`` afterwards (``simulators.dynamic_render.save_strip`` writes them).
+    ``validator.frames`` afterwards (``simulators.dynamic.render.save_strip`` writes them).
 
     Returns:
         The summary, with ``x``, ``noise``, ``trial_seed`` (``seed``), ``mass_kg``, ``protocol`` and
@@ -189,7 +189,7 @@ def validate_answer(validator, x: Sequence[float], noise: float, trials: int, se
     """
     records = run_trials(validator, x, noise, trials, seed, path, tick, restart, perturbation)
     if pictures:
-        from simulators.dynamic_render import render_lift_and_shake
+        from simulators.dynamic.render import render_lift_and_shake
 
         nominal = render_lift_and_shake(validator, validator.simulator.grasp(list(x)))
     else:
@@ -220,7 +220,7 @@ def validate_result(result_path: PathLike, trials: int, noise: Optional[float] =
         pictures: write ``lift_and_shake.png``.
         tick: called after each trial.
         protocol, cache_dir: of the ``DynamicGraspValidator``.
-        engine: ``"pybullet"`` or ``"mujoco"`` (``simulators.engines``; MuJoCo draws no strip).
+        engine: ``"pybullet"`` or ``"mujoco"`` (``simulators.dynamic.engines``; MuJoCo draws no strip).
 
     Returns:
         The summary written to ``validation.json``.
@@ -254,7 +254,7 @@ def validate_result(result_path: PathLike, trials: int, noise: Optional[float] =
                        engine=engine)
         out.mkdir(parents=True, exist_ok=True)
         if pictures:
-            from simulators.dynamic_render import save_strip
+            from simulators.dynamic.render import save_strip
 
             summary["picture"] = save_strip(validator.frames, out / STRIP_FILE, strip_title(summary))
         (out / SUMMARY_FILE).write_text(json.dumps(summary, indent=2) + "\n")
@@ -268,7 +268,7 @@ def strip_title(summary: Dict[str, Any]) -> str:
     """The strip's title: the answer, the success rate of its noisy trials, the verdict of its own."""
     import types
 
-    from simulators.dynamic_render import verdict
+    from simulators.dynamic.render import verdict
 
     low, high = summary["ci95"]
     noise = summary["noise"]
@@ -304,7 +304,7 @@ def validate_runs(folder: PathLike, trials: int, noise: Optional[float] = None, 
         out: where ``validation/`` and ``validation.json`` go (``None``: the folder).
         progress: ``(description, total) -> tick``.
         protocol, cache_dir: of the validators.
-        engine: ``"pybullet"`` or ``"mujoco"`` (``simulators.engines``).
+        engine: ``"pybullet"`` or ``"mujoco"`` (``simulators.dynamic.engines``).
 
     Returns:
         ``validation.json``'s content: ``{"trials", "seed", "protocol", "problems": {problem:

@@ -51,7 +51,7 @@ def _protocol(overrides: List[str]):
         return None, None
     import dataclasses
 
-    from simulators.dynamic import LiftAndShake
+    from simulators.dynamic.validator import LiftAndShake
 
     fields = {field.name: field for field in dataclasses.fields(LiftAndShake)}
     changes: Dict[str, Any] = {}
@@ -124,7 +124,7 @@ def _calibrate(args: argparse.Namespace, protocol) -> int:
     problems = [] if args.grasps >= 1 else [f"--grasps must be >= 1, got {args.grasps}"]
     if args.out is None or not str(args.out).endswith(".json"):
         problems.append(f"calibrate needs --out FILE.json, got {args.out!r}")
-    from simulators.engines import engine_available
+    from simulators.dynamic.engines import engine_available
 
     if not engine_available("mujoco"):
         problems.append("calibrate needs MuJoCo: pip install 'ubotorch[mujoco]'")
@@ -167,7 +167,7 @@ def main(args: argparse.Namespace) -> int:
     if protocol_problem:
         problems.append(protocol_problem)
     if args.engine == "mujoco":
-        from simulators.engines import engine_available
+        from simulators.dynamic.engines import engine_available
 
         if not engine_available("mujoco"):
             problems.append("--engine mujoco needs MuJoCo: pip install 'ubotorch[mujoco]'")

@@ -1,0 +1,12 @@
+"""The objects to grasp: the catalog (names, placements, mesh files), their shapes, bounding boxes.
+
+Names are exported lazily (PEP 562): ``import simulators.objects.catalog`` loads no trimesh.
+"""
+
+from ubotorch.lazy_exports import lazy_exports
+
+__all__, __getattr__, __dir__ = lazy_exports(__name__, {
+    "catalog": ("MESH_OBJECTS", "OBJECT_NAMES", "Placement", "default_placement", "mesh_object_file"),
+    "shapes": ("load_mesh", "make_object"),
+    "bounding_box": ("Facet", "OrientedBoundingBox"),
+}, globals())

@@ -132,11 +132,16 @@ def _part_allowed(source: str, target: str) -> bool:
     return any(_part(target) == name or _part(target).startswith(name + ".") for name in allowed)
 
 
+def _imports_within(graph, package: str):
+    """The (module, target) pairs of imports from one module of ``package`` to another."""
+    inside = [(m, t) for m, targets in graph.items() if m.startswith(package + ".")
+              for t in targets if t.startswith(package + ".")]
+    assert inside, f"no imports between the sub-packages of {package} found"
+    return inside
+
+
 def test_experiments_subpackages_import_one_way(graph):
-    inside = [(m, t) for m, targets in graph.items() if m.startswith(EXPERIMENTS + ".")
-              for t in targets if t.startswith(EXPERIMENTS + ".")]
-    assert inside, "no imports between the sub-packages of ubotorch.experiments found"
-    wrong = [(m, t) for m, t in inside if not _part_allowed(m, t)]
+    wrong = [(m, t) for m, t in _imports_within(graph, EXPERIMENTS) if not _part_allowed(m, t)]
     assert not wrong, f"imports against the sub-packages' layers: {wrong}"
 
 
@@ -153,10 +158,7 @@ def _simulator_part(module: str) -> str:
 
 
 def test_simulators_subpackages_import_one_way(graph):
-    inside = [(m, t) for m, targets in graph.items() if m.startswith(SIMULATORS + ".")
-              for t in targets if t.startswith(SIMULATORS + ".")]
-    assert inside, "no imports between the sub-packages of simulators found"
-    wrong = [(m, t) for m, t in inside if not _simulator_part_allowed(m, t)]
+    wrong = [(m, t) for m, t in _imports_within(graph, SIMULATORS) if not _simulator_part_allowed(m, t)]
     assert not wrong, f"imports against the simulators' sub-packages' layers: {wrong}"
 
 

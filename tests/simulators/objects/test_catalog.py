@@ -66,4 +66,4 @@ def test_lazy_exports_resolve():
         assert set(package.__all__) <= set(dir(package))
         with pytest.raises(AttributeError, match="no attribute"):
             getattr(package, "nope")
-    assert callable(simulators.quality.maps)  # the function, not the submodule of the same name
+    assert callable(simulators.quality_map)  # the function (of simulators.quality.maps), not a submodule

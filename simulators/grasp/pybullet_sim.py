@@ -29,8 +29,8 @@ from kinematics import FINGERS, GraspPose, HandKinematics, PowerGrasp
 from simulators.objects.bounding_box import OrientedBoundingBox
 from simulators.objects.catalog import MESH_OBJECTS, OBJECT_NAMES, Placement, default_placement, mesh_object_file
 from simulators.grasp.result import Contact, GraspResult
-from simulators.objects.shapes import load_mesh, make_object
-from simulators.quality.wrench_space import METRICS, GraspQuality, evaluate_grasp_quality, object_wrench_space
+from simulators.objects import load_mesh, make_object
+from simulators.quality import METRICS, GraspQuality, evaluate_grasp_quality, object_wrench_space
 
 __all__ = ["PyBulletGraspSimulator", "resolve_object"]
 
@@ -45,7 +45,7 @@ def resolve_object(obj: Union[str, os.PathLike, trimesh.Trimesh]):
     """Turn a name, a mesh file or a mesh into ``(name, mesh, obb)``.
 
     Raises:
-        ValueError: unknown name, or a mesh ``simulators.objects.shapes`` rejects.
+        ValueError: unknown name, or a mesh ``simulators.objects`` rejects.
         FileNotFoundError: a path that does not exist.
     """
     if isinstance(obj, trimesh.Trimesh):
@@ -74,7 +74,7 @@ class PyBulletGraspSimulator:
 
     Args:
         object: an object name (``simulators.objects.catalog.OBJECT_NAMES`` or ``MESH_OBJECTS``), a mesh file or a mesh.
-        metric: ``"simox"``, ``"ferrari-canny"`` or ``"hold-margin"`` (``simulators.quality.wrench_space``).
+        metric: ``"simox"``, ``"ferrari-canny"`` or ``"hold-margin"`` (``simulators.quality``).
         placement: where the hand goes (``None``: ``default_placement`` of the object's name).
         dims: number of pose parameters, 2..6 (``kinematics.GraspPose``).
         facet, thumb, reach, lateral, standoff, opposition, dz_range, angle_range: overrides of the
@@ -117,7 +117,7 @@ class PyBulletGraspSimulator:
                                        palm_offset=self.hand.palm_frame, standoff=where.standoff,
                                        dz_range=where.dz_range, angle_range=where.angle_range, reach=where.reach,
                                        lateral=where.lateral)
-        # The wrench space normaliser is built once per mesh (cached by simulators.quality.wrench_space).
+        # The wrench space normaliser is built once per mesh (cached by simulators.quality).
         self.wrench_space = object_wrench_space(self.mesh)
         self._open = self.synergy.preset.numpy().copy()
         self.client = -1

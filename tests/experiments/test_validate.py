@@ -9,7 +9,7 @@ import trimesh
 from scipy import stats
 
 import ubotorch.experiments.framework.spec as spec_module
-from simulators.dynamic.validator import DynamicOutcome, LiftAndShake
+from simulators.dynamic import DynamicOutcome, LiftAndShake
 from ubotorch.experiments.validation import validate
 from ubotorch.experiments.cli import main as cli_main
 from ubotorch.experiments.validation.validate import (ValidationInputError, point_biserial, run_trials, trial_params,

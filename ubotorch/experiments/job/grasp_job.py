@@ -23,7 +23,7 @@ import torch
 
 from ubotorch.loop.config import PRESETS
 from ubotorch.evaluation import perturb
-from ubotorch.loop.bayesian_optimizer import BayesianOptimizer, Result
+from ubotorch.loop import BayesianOptimizer, Result
 from ubotorch.robustness_summary import summarize_robustness
 from ubotorch.loop.seeding import derive_seed
 

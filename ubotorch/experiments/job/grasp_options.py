@@ -31,7 +31,7 @@ NOISE_COVARIANCES = ("centre", "per-point")
 DEFAULT_OBJECT = "bunny"
 # The paper's budget and pose noise, the same for every object of the grasp study.
 _DEFAULT = GRASP[OBJECT_NAMES[0]]
-#: ``simulators.quality.wrench_space.METRICS``, spelled out: importing it would load SciPy before the options are checked.
+#: ``simulators.quality.METRICS``, spelled out: importing it would load SciPy before the options are checked.
 GRASP_METRICS = ("simox", "ferrari-canny", "hold-margin")
 
 

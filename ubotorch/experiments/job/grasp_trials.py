@@ -40,7 +40,7 @@ class PhysicalTrials:
 
     def __call__(self, validator, x: Sequence[float], seed: int, index: int) -> Tuple[Dict[str, Any], Any]:
         """``({"params", "hand_pose"}, DynamicOutcome)`` of trial ``index``; a failed simulation is a failed trial."""
-        from simulators.dynamic.validator import DynamicOutcome
+        from simulators.dynamic import DynamicOutcome
 
         started, pose = time.perf_counter(), self.hand_pose(validator.simulator, x, seed, index)
         fields = {"params": [float(v) for v in x], "hand_pose": pose.tolist()}

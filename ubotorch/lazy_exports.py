@@ -1,8 +1,8 @@
 """Lazy exports of a package (PEP 562): a name is imported from its module on first use.
 
 The one helper every package ``__init__`` that exports lazily uses (``ubotorch``,
-``ubotorch.benchmarks``, ``kinematics``, ``simulators``). It imports nothing but the standard
-library, so any layer may use it without loading the core.
+``ubotorch.loop``, ``ubotorch.benchmarks``, ``kinematics``, ``simulators`` and its sub-packages).
+It imports nothing but the standard library, so any layer may use it without loading the core.
 """
 from importlib import import_module
 from typing import Any, Callable, Dict, Iterable, List, Mapping, Tuple

@@ -11,7 +11,7 @@ import argparse
 import sys
 from typing import Any, Callable, Dict, List, Sequence
 
-from simulators.catalog import MESH_OBJECTS, OBJECT_NAMES
+from simulators.objects.catalog import MESH_OBJECTS, OBJECT_NAMES
 from ubotorch.experiments.cli import UsageError
 from .grasp_options import GRASP_METRICS, GraspJobOptions
 

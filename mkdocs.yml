@@ -96,6 +96,7 @@ nav:
       - Robust BO where the noise lands: results/robust_extend/README.md
       - Integration rules: results/robust_rules/README.md
       - Lift and shake, two engines: results/lift_and_shake/README.md
+      - Grasps that hold: results/grasp_hold/README.md
       - Departures from the paper: results/ablations/README.md
       - Grasp landscapes: results/quality_maps/README.md
       - Performance: results/benchmarks/README.md

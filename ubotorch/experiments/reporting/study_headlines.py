@@ -103,6 +103,19 @@ def _lift_and_shake(folder: Path) -> Optional[str]:
             f"{num(calibration['rank_correlation'], 2)}")
 
 
+def _grasp_hold(folder: Path) -> Optional[str]:
+    check = read_json(folder, "metrics.json")
+    if check is None or not check["objects"]:
+        return None
+    def rho(entry: dict, metric: str) -> str:
+        return "n/a" if entry["spearman"][metric] is None else num(entry["spearman"][metric], 2)
+
+    cells = [f"{name} {rho(e, 'hold_margin')} / {rho(e, 'ferrari_canny')}" for name, e in check["objects"].items()]
+    grasps = sorted({e["grasps"] for e in check["objects"].values()})
+    return (f"Spearman ρ of the held rate, hold margin / Ferrari–Canny ε, {'/'.join(map(str, grasps))} grasps per "
+            "object: " + "; ".join(cells))
+
+
 def _quality_maps(folder: Path) -> Optional[str]:
     stats = read_json(folder, "stats.json")
     if stats is None:
@@ -131,6 +144,7 @@ HEADLINES: Dict[str, Tuple[str, Callable[[Path], Optional[str]]]] = {
     "robust_extend": ("Robust BO, noise beyond the box", _robust_extend),
     "robust_rules": ("Integration rules, no GP", _rules),
     "lift_and_shake": ("Lift and shake, two engines", _lift_and_shake),
+    "grasp_hold": ("Does a metric predict holding?", _grasp_hold),
     "ablations": ("Departures from the paper", _ablations),
     "quality_maps": ("Grasp landscapes", _quality_maps),
     "benchmarks": ("Speed", _benchmarks),

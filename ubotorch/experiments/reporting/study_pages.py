@@ -150,6 +150,20 @@ def _lift_and_shake(folder: Path) -> List[str]:
     return lines
 
 
+def _metric_check(folder: Path) -> List[str]:
+    check = tables.read_json(folder, "metrics.json")
+    if check is None:
+        return []
+    trials = sorted({entry["trials_per_grasp"] for entry in check["objects"].values()})
+    noise = sorted({entry["noise"] for entry in check["objects"].values()})
+    return ["## Which static metric predicts holding?", "",
+            f"Each grasp's metrics at its nominal pose against its held rate over {'/'.join(map(str, trials))} noisy "
+            f"lift-and-shake trials (sigma_x = {'/'.join(map(str, noise))}): Spearman's ρ, and the AUROC of the "
+            f"metric for holding in at least {check['holds_if_held_share_at_least']:.0%} of the trials "
+            "(n/a where no grasp, or every grasp, holds; `metrics.json`, one file per object under `metrics/`).", "",
+            *tables.metric_table(check), ""]
+
+
 def _figures(folder: Path) -> List[str]:
     pictures = sorted(path.name for path in folder.glob("*.png"))
     return ["## Figures", "", *[line for name in pictures for line in (tables.figure(name), "")]] if pictures else []
@@ -192,6 +206,15 @@ PAGES: Dict[str, StudyPage] = {
          "glass~isotropic glass~physical drill~isotropic drill~physical --runs 20 --workers 2 "
          "--out results/grasp_physical",),
         (_embedded("physical.md", "The three arms"), _embedded("table.md", "BO against UBO with the isotropic noise"))),
+    "grasp_hold": StudyPage(
+        "Grasps that hold",
+        "Does a static grasp metric say whether the grasp holds when lifted and shaken? Grasps drawn uniformly over "
+        "each object's default facet (redrawn where the hand collides on the approach or fewer than two contacts "
+        "form), each scored at its nominal pose by the hold margin, Ferrari–Canny's ε, the Simox volume and force "
+        "closure, and lifted and shaken under the input noise. The study's BO / UBO pairs on the hold margin have "
+        "not been run yet.",
+        ("ubotorch validate metrics --grasps 60 --trials 20 --workers 2 --out results/grasp_hold",),
+        (_metric_check, _figures)),
     "robust": StudyPage(
         "Robust BO compared",
         "Plain BO, UBO with every integration rule and BoTorch's risk-averse BO (InputPerturbation with qNEI on "

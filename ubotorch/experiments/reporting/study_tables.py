@@ -11,7 +11,8 @@ import statistics
 from pathlib import Path
 from typing import Dict, List, Optional
 
-__all__ = ["bo_ubo_reading", "embed", "figure", "format_number", "format_p", "held", "quality_map_table",
+__all__ = ["METRIC_COLUMNS", "bo_ubo_reading", "embed", "figure", "format_number", "format_p", "held", "metric_table",
+           "quality_map_table",
            "read_json", "robust_optimum_table", "robust_reading", "validation_table"]
 
 #: Below this p a difference is called significant in the generated sentences (two-sided tests).
@@ -210,4 +211,24 @@ def sweep_table(sweep: dict) -> List[str]:
             for value, e in values.items():
                 lines.append(f"| {name} | {field} | {value} | {e['held']} / {e['trials']} | "
                              f"{1000 * e['slip_median_m']:.1f} |")
+    return lines
+
+
+#: The static metrics of the metric check, in table order, with their column names.
+METRIC_COLUMNS = (("hold_margin", "hold margin"), ("ferrari_canny", "Ferrari–Canny ε"),
+                  ("simox_volume", "Simox volume"), ("force_closure", "force closure"))
+
+
+def metric_table(check: dict) -> List[str]:
+    """Per object: grasps, how many hold, and each metric's Spearman ρ / AUROC (``metrics.json``)."""
+    def cell(value: Optional[float]) -> str:
+        return "n/a" if value is None else f"{value:.2f}"
+
+    lines = ["| object | grasps | hold (held in >= half the trials) | mean held rate | "
+             + " | ".join(f"{name}: ρ / AUROC" for _, name in METRIC_COLUMNS) + " |",
+             "|---|---|---|---|" + "---|" * len(METRIC_COLUMNS)]
+    for name, entry in check["objects"].items():
+        lines.append(f"| {name} | {entry['grasps']} | {entry['holding']} | {entry['mean_held_rate']:.2f} | "
+                     + " | ".join(f"{cell(entry['spearman'][key])} / {cell(entry['auroc'][key])}"
+                                  for key, _ in METRIC_COLUMNS) + " |")
     return lines

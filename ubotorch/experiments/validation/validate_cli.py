@@ -23,7 +23,8 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     add = parser.add_argument
     add("path", metavar="RESULT_OR_RUN_FOLDER",
         help="a ubotorch grasp output folder (or its result.json), a reproduction folder such as results/grasp, "
-             "or 'calibrate': the PyBullet / MuJoCo cross-check of the trial, written to --out (a .json file)")
+             "'calibrate': the PyBullet / MuJoCo cross-check of the trial, written to --out (a .json file), or "
+             "'metrics': how well each static metric predicts the held rate, written to the --out folder")
     add("--trials", type=int, default=20, help="lift-and-shake trials per answer (default: 20)")
     add("--noise", type=float, default=None, metavar="SIGMA",
         help="input noise sigma_x in normalised units (default: the job's or each run's, 0.03 in the paper)")
@@ -37,10 +38,11 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
              "repeatable")
     add("--engine", choices=("pybullet", "mujoco"), default="pybullet",
         help="physics engine of the trials (default: pybullet; mujoco needs the mujoco extra and draws no pictures)")
-    add("--grasps", type=int, default=60, help="calibrate: grasps per object, across the static-quality range "
-                                               "(default: 60)")
-    add("--objects", default=None, help="calibrate: comma-separated objects (default: glass, mug, bunny, carton, "
-                                        "bottle, drill)")
+    add("--grasps", type=int, default=60, help="calibrate, metrics: grasps per object (calibrate: across the "
+                                               "static-quality range; metrics: uniform over the facet) (default: 60)")
+    add("--objects", default=None, help="calibrate, metrics: comma-separated objects (default: glass, mug, bunny, "
+                                        "carton, bottle, drill)")
+    add("--workers", type=int, default=1, help="metrics: worker processes, one object each at a time (default: 1)")
     add("--quiet", action="store_true", help="no progress output")
     parser.set_defaults(_parser=parser)
 
@@ -153,14 +155,45 @@ def _calibrate(args: argparse.Namespace, protocol) -> int:
     return 0
 
 
+def _metrics(args: argparse.Namespace, protocol) -> int:
+    """``ubotorch validate metrics --out FOLDER``: each static metric against the held rate."""
+    from ubotorch.experiments.validation.metric_check import OBJECTS, MetricCheckInputError, metric_check
+
+    fail = args._parser.error
+    objects = [name.strip() for name in args.objects.split(",")] if args.objects else list(OBJECTS)
+    problems = [f"--{name} must be >= 1, got {value}" for name, value in
+                (("grasps", args.grasps), ("trials", args.trials), ("workers", args.workers)) if value < 1]
+    problems += [] if args.noise is None or args.noise >= 0 else [f"--noise must be >= 0, got {args.noise}"]
+    problems += [f"--objects must be among {', '.join(OBJECTS)}, got {name!r}" for name in objects if name not in OBJECTS]
+    if args.out is None or Path(args.out).suffix:
+        problems.append(f"metrics needs --out FOLDER, got {args.out!r}")
+    if problems:
+        fail("; ".join(problems))
+    try:
+        summary = metric_check(args.out, args.grasps, args.trials, 0.03 if args.noise is None else args.noise,
+                               0 if args.seed is None else args.seed, objects, args.workers, protocol)
+    except MetricCheckInputError as error:
+        fail(str(error))
+    for name, entry in summary["objects"].items():
+        cells = ", ".join(f"{m} {_number(entry['spearman'][m])} / {_number(entry['auroc'][m])}"
+                          for m in summary["metrics"])
+        print(f"{name}: {entry['grasps']} grasps, {entry['holding']} hold; Spearman / AUROC: {cells}")
+    print(f"written to {args.out}/metrics.json")
+    return 0
+
+
+def _number(value) -> str:
+    return "n/a" if value is None else f"{value:.2f}"
+
+
 def main(args: argparse.Namespace) -> int:
     """Check the options and the input, validate, print the success rates."""
     fail = args._parser.error
-    if args.path == "calibrate" and not Path(args.path).exists():
+    if args.path in ("calibrate", "metrics") and not Path(args.path).exists():
         protocol, protocol_problem = _protocol(args.protocol)
         if protocol_problem:
             fail(protocol_problem)
-        return _calibrate(args, protocol)
+        return _calibrate(args, protocol) if args.path == "calibrate" else _metrics(args, protocol)
     kind, source, problem = _kind(Path(args.path))
     problems = ([f"RESULT_OR_RUN_FOLDER {problem}"] if problem else []) + _problems(args)
     protocol, protocol_problem = _protocol(args.protocol)

@@ -214,7 +214,7 @@ PAGES: Dict[str, StudyPage] = {
         "closure, and lifted and shaken under the input noise. The study's BO / UBO pairs on the hold margin have "
         "not been run yet.",
         ("ubotorch validate metrics --grasps 60 --trials 20 --workers 2 --out results/grasp_hold",),
-        (_metric_check, _figures)),
+        (_metric_check,)),
     "robust": StudyPage(
         "Robust BO compared",
         "Plain BO, UBO with every integration rule and BoTorch's risk-averse BO (InputPerturbation with qNEI on "

@@ -9,7 +9,7 @@ from kinematics.se3 import se3_log
 from ubotorch.evaluation import expected_under_noise
 from ubotorch.experiments.job.grasp_job import build_objective, run_grasp_job, write_outputs
 from ubotorch.experiments.job.grasp_options import GraspJobOptions
-from ubotorch.experiments.job.grasp_trials import PhysicalTrials
+from ubotorch.experiments.validation.physical_trials import PhysicalTrials
 from ubotorch.experiments.job.landscape import expected_under_covariance
 from ubotorch.loop.seeding import derive_seed
 

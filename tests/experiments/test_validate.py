@@ -224,3 +224,31 @@ def test_trials_of_another_validation_are_refused_and_kept(box_job, tmp_path, ca
     assert "holds another validation" in usage_error(
         ["validate", str(box_job), "--trials", "2", "--out", str(out), "--quiet"], capsys)
     assert [p.name for p in out.iterdir()] == ["validation.jsonl"] and (out / "validation.jsonl").read_text() == other
+
+
+def test_a_problem_with_a_pose_noise_is_validated_under_it(tmp_path, fake_problems, monkeypatch):
+    """A problem's ``pose_noise`` replaces the isotropic draws: its trials come from the physical perturbation."""
+
+    class Perturbation:
+        noise = "--noise joints:0.5deg (6-DoF palm errors)"
+
+        def __init__(self):
+            self.indices = []
+
+        def __call__(self, validator, x, seed, index):
+            self.indices.append(index)
+            return {"params": list(x), "hand_pose": [[1.0]]}, validator.trial(x)
+
+    drawn = []
+    monkeypatch.setattr(validate, "_physical_trials", lambda simulator, noise: drawn.append(noise) or Perturbation())
+    made = spec_module.load_problem
+    monkeypatch.setattr(spec_module, "load_problem", lambda factory, name: type(
+        "Problem", (), {"objective": made(factory, name).objective, "pose_noise": "joints:0.5deg"})())
+    _reproduction(tmp_path, {"bo": [0.3, 0.4], "ubo": [0.7, 0.8]})
+    summary = validate_runs(tmp_path, trials=3, seed=1)
+    assert drawn == ["joints:0.5deg"]  # one perturbation per problem
+    assert summary["problems"]["glass"]["noise"] == Perturbation.noise
+    header, *trials = JsonLines(tmp_path / "validation" / "glass-ubo-001.jsonl").read_raw()
+    assert header["noise"] == Perturbation.noise and [t["index"] for t in trials] == [0, 1, 2]
+    assert all(t["hand_pose"] == [[1.0]] for t in trials)
+    assert summary["problems"]["glass"]["methods"]["ubo"]["mean"] == 1.0  # the answer itself, x0 > 0.5

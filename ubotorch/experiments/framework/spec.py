@@ -57,6 +57,9 @@ class Problem:
             (``BayesianOptimizer``'s ``input_covariance``: d x d, or a callable per point).
         robustness: ``(u: d in [0, 1]^d, num_samples, seed) -> {"mean", "worst", "std", ...}``
             replacing the normalised-units measure (e.g. the physical 6-DoF pose noise).
+        pose_noise: the physical noise (a ``--noise`` string such as ``"joints:0.5deg"``) under which
+            ``ubotorch validate`` lifts and shakes the answer of a grasp problem (None: the run's
+            isotropic ``input_noise_std`` in the parameters).
     """
 
     name: str
@@ -66,6 +69,7 @@ class Problem:
     label: Optional[str] = None
     input_covariance: Optional[Any] = None
     robustness: Optional[Callable[[Tensor, int, int], Dict[str, Any]]] = None
+    pose_noise: Optional[str] = None
 
 
 @dataclasses.dataclass(frozen=True)

@@ -197,7 +197,7 @@ def validate_chosen(objective, x: List[float], options: GraspJobOptions, tick: C
     """``(summary, pictures)`` of ``options.validate`` lift-and-shake trials of ``x`` under the job's noise.
 
     Under sigma_x, or with a physical noise model (``--noise``) under its 6-DoF palm errors
-    (``grasp_trials.PhysicalTrials``, the robustness check's model).
+    (``validation.physical_trials.PhysicalTrials``, the robustness check's model).
 
     The trials go to ``validation.jsonl`` as they finish (a resumed job keeps those of the same
     answer; another answer starts the file afresh) and use the seeds ``ubotorch validate`` uses
@@ -208,7 +208,7 @@ def validate_chosen(objective, x: List[float], options: GraspJobOptions, tick: C
 
     from ubotorch.experiments.validation.validate import TRIALS_FILE, validate_answer
 
-    from .grasp_trials import PhysicalTrials
+    from ubotorch.experiments.validation.physical_trials import PhysicalTrials
 
     try:
         validator = DynamicGraspValidator(objective.simulator)

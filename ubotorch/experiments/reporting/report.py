@@ -19,7 +19,7 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -49,7 +49,7 @@ __all__ = [
 # Under input noise a good answer has a high mean and worst case and a low spread.
 _HIGHER_IS_BETTER = {"mean": True, "worst": True, "std": False}
 _METHOD_LABELS = {"bo": "BO", "ubo": "UBO"}
-_META_KEYS = ("p_values", "tests", "wall_seconds")  # summary.json's keys that are not problems
+_META_KEYS = ("p_values", "tests", "wall_seconds", "objects")  # summary.json's keys that are not problems
 Runs = Dict[str, Dict[int, FinishedRun]]
 
 
@@ -216,8 +216,14 @@ def plot_problem(methods: Dict[str, Runs], label: str, path: Union[str, Path]) -
     write_figure(figure, path, dpi=120)
 
 
-def make_report(out_dir: Union[str, Path]) -> Dict[str, Any]:
+def make_report(out_dir: Union[str, Path], annotate: Optional[Callable[[Path, Dict[str, Any]], Dict[str, Any]]] = None
+                ) -> Dict[str, Any]:
     """Write ``table.md``, ``summary.json`` and one figure per problem into ``out_dir``.
+
+    Args:
+        out_dir: the experiment folder.
+        annotate: ``(out_dir, summary) -> keys`` a study adds to ``summary.json`` beside its problems
+            (each key also in ``_META_KEYS``), or None.
 
     Returns:
         The summary (as written to ``summary.json``, NaN written as null).
@@ -225,6 +231,8 @@ def make_report(out_dir: Union[str, Path]) -> Dict[str, Any]:
     out_dir = Path(out_dir)
     runs = finished_runs(out_dir)  # read once: the files of a large study take seconds to parse
     summary = summarize(out_dir, runs)
+    if annotate is not None:
+        summary.update(annotate(out_dir, summary))
     guard_summary(out_dir, summary)
     labels = read_experiment(out_dir).get("problems", {})
     write_table(summary, out_dir / "table.md", labels)

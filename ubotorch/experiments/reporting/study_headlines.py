@@ -112,8 +112,12 @@ def _grasp_hold(folder: Path) -> Optional[str]:
 
     cells = [f"{name} {rho(e, 'hold_margin')} / {rho(e, 'ferrari_canny')}" for name, e in check["objects"].items()]
     grasps = sorted({e["grasps"] for e in check["objects"].values()})
-    return (f"Spearman ρ of the held rate, hold margin / Ferrari–Canny ε, {'/'.join(map(str, grasps))} grasps per "
+    text = (f"Spearman ρ of the held rate, hold margin / Ferrari–Canny ε, {'/'.join(map(str, grasps))} grasps per "
             "object: " + "; ".join(cells))
+    held = (read_json(folder, "summary.json") or {}).get("objects", {})
+    cells = [f"{name} {100 * e['held_bo']:.0f} / {100 * e['held_ubo']:.0f} % (p = {format_p(e['p'])})"
+             for name, e in held.items() if e["held_bo"] is not None and e["held_ubo"] is not None]
+    return f"{text}; BO / UBO on the hold margin, answers held: " + "; ".join(cells) if cells else text
 
 
 def _quality_maps(folder: Path) -> Optional[str]:

@@ -208,13 +208,17 @@ PAGES: Dict[str, StudyPage] = {
         (_embedded("physical.md", "The three arms"), _embedded("table.md", "BO against UBO with the isotropic noise"))),
     "grasp_hold": StudyPage(
         "Grasps that hold",
-        "Does a static grasp metric say whether the grasp holds when lifted and shaken? Grasps drawn uniformly over "
-        "each object's default facet (redrawn where the hand collides on the approach or fewer than two contacts "
-        "form), each scored at its nominal pose by the hold margin, Ferrari–Canny's ε, the Simox volume and force "
-        "closure, and lifted and shaken under the input noise. The study's BO / UBO pairs on the hold margin have "
-        "not been run yet.",
-        ("ubotorch validate metrics --grasps 60 --trials 20 --workers 2 --out results/grasp_hold",),
-        (_metric_check,)),
+        "Does a static grasp metric say whether the grasp holds when lifted and shaken, and does UBO on the hold "
+        "margin find grasps that hold? First, grasps drawn uniformly over each object's default facet (redrawn where "
+        "the hand collides on the approach or fewer than two contacts form), each scored at its nominal pose by the "
+        "hold margin, Ferrari–Canny's ε, the Simox volume and force closure, and lifted and shaken under the input "
+        "noise. Then BO against UBO on the hold margin with the paper's grasp protocol (40 + 60 evaluations, "
+        "sigma_x = 0.03) on each object's default placement; every answer is measured, and lifted and shaken, under "
+        f"the robot's encoder noise (0.5 degrees on every arm joint, 6-DoF palm errors); {_PAIRED}.",
+        ("ubotorch validate metrics --grasps 60 --trials 20 --workers 2 --out results/grasp_hold",
+         "ubotorch reproduce hold --runs 10 --workers 2 --out results/grasp_hold",
+         "ubotorch validate results/grasp_hold --trials 50"),
+        (_metric_check, _reading, _embedded("table.md", "BO against UBO on the hold margin"), _validation)),
     "robust": StudyPage(
         "Robust BO compared",
         "Plain BO, UBO with every integration rule and BoTorch's risk-averse BO (InputPerturbation with qNEI on "

@@ -12,7 +12,7 @@ from typing import Any, Dict, Optional, Tuple
 
 from simulators.objects.catalog import MESH_OBJECTS, OBJECT_NAMES
 
-__all__ = ["BEYOND", "GRASP", "GRASP_OBJECTS", "PAPER_TABLE1", "PHYSICAL", "PHYSICAL_NOISE", "Protocol", "ROBUST",
+__all__ = ["BEYOND", "GRASP", "GRASP_OBJECTS", "HOLD", "HOLD_OBJECTS", "PAPER_TABLE1", "PHYSICAL", "PHYSICAL_NOISE", "Protocol", "ROBUST",
            "ROBUST_EXTEND", "ROBUST_SMOKE", "STUDIES", "SYNTHETIC", "Study"]
 
 
@@ -177,6 +177,17 @@ BEYOND: Dict[str, Protocol] = {
        for name in MESH_OBJECTS},
 }
 
+# --- Grasps that hold: BO against UBO on the hold margin (simulators.quality.hold_margin) with the
+# paper's grasp protocol (40 LHS + 60 iterations, sigma_x = 0.03 in the acquisition, MCMC
+# hyperparameters) on each object's default placement, every answer measured, and lifted and shaken,
+# under the robot's encoder noise (PHYSICAL_NOISE, 6-DoF palm errors). simulator: GraspObjective
+# keyword arguments and the noise of the measure.
+HOLD_OBJECTS: Tuple[str, ...] = ("glass", "mug", "bunny", "carton", "bottle", "drill")
+HOLD: Dict[str, Protocol] = {
+    f"{name}~hold": Protocol(f"{name.capitalize()}, hold margin", 60, GRASP_LOOP, 20, 100,
+                             simulator={"dims": 2, "metric": "hold-margin", "noise": PHYSICAL_NOISE})
+    for name in HOLD_OBJECTS}
+
 # --- Robust BO: the same initial designs and budgets for every method (methods.py:
 # BO, UBO with each integration rule and MAP or slice-sampled hyperparameters, BoTorch's
 # InputPerturbation + qNEI). The paper's problems keep their n_init, budget, sigma_x, nugget and
@@ -252,6 +263,8 @@ STUDIES: Dict[str, Study] = {
                     "out/grasp_beyond"),
     "physical": Study("physical", PHYSICAL, "ubotorch.experiments.studies.physical:make_problem", "--problems", 20,
                       "out/grasp_physical", "ubotorch.experiments.studies.physical:figures"),
+    "hold": Study("hold", HOLD, "ubotorch.experiments.studies.hold:make_problem", "--problems", 20, "out/grasp_hold",
+                  report="ubotorch.experiments.studies.hold:make_report"),
     "robust": Study("robust", ROBUST, "ubotorch.experiments.studies.robust:make_problem", "--problems", 20, "out/robust",
                     "ubotorch.experiments.studies.robust:figures",
                     {"standard": ROBUST, "smoke": ROBUST_SMOKE, "extend": ROBUST_EXTEND},

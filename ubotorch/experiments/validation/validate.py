@@ -291,6 +291,15 @@ def _grasp_runs(folder: Path):
     return found
 
 
+def _physical_trials(simulator, pose_noise: str):
+    """The ``PhysicalTrials`` of a problem whose answers are validated under the physical noise ``pose_noise``."""
+    from simulators.grasp.physical import physical_noise
+
+    from .physical_trials import PhysicalTrials
+
+    return PhysicalTrials(physical_noise(simulator, pose_noise), pose_noise)
+
+
 def validate_runs(folder: PathLike, trials: int, noise: Optional[float] = None, seed: Optional[int] = 0,
                   out: Optional[PathLike] = None, progress: Optional[Callable[[str, int], Callable[[], None]]] = None,
                   protocol=None, cache_dir: Optional[PathLike] = None, engine: str = "pybullet") -> Dict[str, Any]:
@@ -299,7 +308,8 @@ def validate_runs(folder: PathLike, trials: int, noise: Optional[float] = None, 
     Args:
         folder: the reproduction folder (``runs/*.jsonl``).
         trials: N per answer.
-        noise: σ (``None``: each run's ``input_noise_std``).
+        noise: σ (``None``: each run's ``input_noise_std``); a problem with a ``pose_noise`` is lifted and
+            shaken under that physical noise instead (``physical_trials.PhysicalTrials``).
         seed: offsets the perturbations.
         out: where ``validation/`` and ``validation.json`` go (``None``: the folder).
         progress: ``(description, total) -> tick``.
@@ -328,16 +338,21 @@ def validate_runs(folder: PathLike, trials: int, noise: Optional[float] = None, 
     protocol = LiftAndShake() if protocol is None else protocol
     tick = (progress or (lambda description, total: None))("lift and shake", len(answers) * trials)
     validators: Dict[str, Any] = {}
+    perturbations: Dict[str, Any] = {}
     records: Dict[str, Dict[str, Dict[int, List[Dict[str, Any]]]]] = {}
     skipped: Dict[str, str] = {}
     objects: Dict[str, str] = {}
     try:
         for problem, method, run, spec, x in answers:
             if problem not in validators:
-                simulator = getattr(load_problem(spec["factory"], problem).objective, "simulator", None)
+                loaded = load_problem(spec["factory"], problem)
+                simulator = getattr(loaded.objective, "simulator", None)
                 validators[problem] = (None if simulator is None
                                        else make_validator(engine, simulator, protocol, cache_dir))
-            validator = validators[problem]
+                pose_noise = getattr(loaded, "pose_noise", None)
+                perturbations[problem] = (None if simulator is None or pose_noise is None
+                                          else _physical_trials(simulator, pose_noise))
+            validator, perturbation = validators[problem], perturbations[problem]
             if validator is None:
                 skipped[problem] = "not a grasp problem"
                 continue
@@ -346,7 +361,8 @@ def validate_runs(folder: PathLike, trials: int, noise: Optional[float] = None, 
             key = derive_seed("validate", spec.get("seed_problem") or problem, run, spec.get("base_seed", 0), seed)
             path = out / "validation" / f"{problem}-{method}-{run:03d}.jsonl"
             records.setdefault(problem, {}).setdefault(method, {})[run] = run_trials(
-                validator, x, sigma, trials, key, path, tick)
+                validator, x, sigma if perturbation is None else perturbation.noise, trials, key, path, tick,
+                perturbation=perturbation)
     finally:
         for validator in validators.values():
             if validator is not None:
@@ -358,6 +374,8 @@ def validate_runs(folder: PathLike, trials: int, noise: Optional[float] = None, 
                                        "paired by run (scipy.stats.wilcoxon; p = 1 when all pairs are equal)"}
     for problem, methods in records.items():
         entry: Dict[str, Any] = {"object": objects[problem], "methods": {}}
+        if perturbations.get(problem) is not None:
+            entry["noise"] = perturbations[problem].noise
         for method, runs in methods.items():
             pooled = [r for trials_of_run in runs.values() for r in trials_of_run]
             rates = {run: float(np.mean([r["held"] for r in rs])) for run, rs in sorted(runs.items())}

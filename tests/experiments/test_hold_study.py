@@ -1,0 +1,43 @@
+"""``ubotorch reproduce hold``: the protocol the issue of grasps that hold fixes, problems that measure and
+validate under the physical pose noise, and the per-object summary read from the folder's files."""
+import json
+
+import pytest
+
+from ubotorch.experiments.studies import hold
+from ubotorch.experiments.studies.protocols import HOLD, PHYSICAL_NOISE, STUDIES
+
+
+def test_the_protocol_is_the_papers_budget_on_the_hold_margin_for_six_objects():
+    assert sorted(name.split("~")[0] for name in HOLD) == ["bottle", "bunny", "carton", "drill", "glass", "mug"]
+    for protocol in HOLD.values():
+        assert (protocol.loop["n_init"], protocol.n_iter, protocol.loop["input_noise_std"]) == (40, 60, 0.03)
+        assert protocol.methods == ("bo", "ubo") and protocol.simulator["metric"] == "hold-margin"
+        assert protocol.simulator["noise"] == PHYSICAL_NOISE == "joints:0.5deg"
+    study = STUDIES["hold"]
+    assert study.default_runs == 20 and study.report == "ubotorch.experiments.studies.hold:make_report"
+
+
+def test_a_problem_scores_the_hold_margin_and_is_validated_under_the_pose_noise():
+    problem = hold.make_problem("bunny~hold")
+    assert problem.pose_noise == "joints:0.5deg" and problem.objective.simulator.metric == "hold-margin"
+    assert problem.bounds.tolist() == [[0.0, 0.0], [1.0, 1.0]]
+    figures = problem.robustness(problem.bounds.mean(0), 3, 0)
+    assert set(figures) >= {"mean", "worst", "std", "force_closure"}
+    assert figures == problem.robustness(problem.bounds.mean(0), 3, 0)  # seeded
+    with pytest.raises(ValueError, match="problem must be one of"):
+        hold.make_problem("glass")
+
+
+def test_the_summary_reads_the_metric_check_and_the_validation_per_object(tmp_path):
+    (tmp_path / "metrics.json").write_text(json.dumps({"objects": {"glass": {
+        "spearman": {"hold_margin": 0.7, "ferrari_canny": 0.6}, "auroc": {"hold_margin": 0.9, "ferrari_canny": 0.8}}}}))
+    (tmp_path / "validation.json").write_text(json.dumps({"problems": {"glass~hold": {
+        "methods": {"bo": {"mean": 0.4}, "ubo": {"mean": 0.6}}, "ubo_vs_bo": {"pairs": 5, "wilcoxon_p": 0.03}}}}))
+    summary = {"glass~hold": {}, "mug~hold": {}, "p_values": {}}
+    objects = hold.hold_objects(tmp_path, summary)["objects"]
+    assert objects["glass"] == {"spearman": {"hold_margin": 0.7, "ferrari_canny": 0.6},
+                                "auroc": {"hold_margin": 0.9, "ferrari_canny": 0.8},
+                                "held_bo": 0.4, "held_ubo": 0.6, "p": 0.03, "pairs": 5}
+    # An object whose answers are not validated yet, and no metric check: all None, nothing invented.
+    assert objects["mug"] == dict.fromkeys(("spearman", "auroc", "held_bo", "held_ubo", "p", "pairs"))

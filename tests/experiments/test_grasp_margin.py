@@ -38,11 +38,13 @@ def test_printed_table_shows_the_margin(tmp_path, capsys):
     result = json.loads((out / "result.json").read_text())
     assert "hold margin (binding load, joint)" in printed
     assert margin_line(result["hold_margin"]) in printed
-    # One line before the tables says when the answer cannot hold.
-    warned = "The answer cannot hold the 86 g glass" in printed
-    assert warned == (result["hold_margin"]["alpha"] < 1.0)
-    if warned:
-        assert printed.index("The answer cannot hold") < printed.index("hold margin (binding load, joint)")
+    # One line before the tables says when the answer cannot hold, and when no grasp tried can.
+    answer_below, best_below = result["hold_margin"]["alpha"] < 1.0, result["best_observed"]["hold_margin"]["alpha"] < 1.0
+    line = ("No grasp of this hand can hold the 86 g glass here" if best_below
+            else "The answer cannot hold the 86 g glass")
+    assert (line in printed) == answer_below
+    if answer_below:
+        assert printed.index(line) < printed.index("hold margin (binding load, joint)")
 
 
 def test_a_simox_job_records_the_margin_too():
@@ -68,6 +70,12 @@ def test_cannot_hold_line():
     assert line.startswith("The answer cannot hold the 592 g bottle") and "0.4 (shake +z, thumb_proximal)" in line
     assert cannot_hold_line({**record, "alpha": 1.2}, "bottle") is None
     assert cannot_hold_line({"error": "no volume"}, "mesh") is None and cannot_hold_line(None, "mesh") is None
+    # A hold-margin job whose best grasp tried is below 1 too: no grasp tried holds, said as such.
+    best = {**record, "alpha": 0.7, "binding_load": "weight"}
+    line = cannot_hold_line(record, "drill", best, tried=100)
+    assert line.startswith("No grasp of this hand can hold the 592 g drill here: the best of the 100 grasps tried")
+    assert "0.7 (weight, thumb_proximal)" in line and "not a safe one" in line
+    assert cannot_hold_line(record, "drill", {**best, "alpha": 1.5}, 100).startswith("The answer cannot hold")
 
 
 def test_margin_line():

@@ -129,7 +129,9 @@ def main(args: argparse.Namespace) -> int:
     print(f"\n{options.label}: {summary['evaluations']} grasps{failures}, {job.seconds:.0f} s\n")
     from .grasp_margin import cannot_hold_line
 
-    warning = cannot_hold_line(summary.get("hold_margin"), options.label)
+    optimised = summary["job"]["metric"] == "hold-margin"  # then the best observation has the largest margin tried
+    warning = cannot_hold_line(summary.get("hold_margin"), options.label,
+                               summary["best_observed"].get("hold_margin") if optimised else None, summary["evaluations"])
     if warning:
         print(warning + "\n")
     print(_table(summary, options.method))

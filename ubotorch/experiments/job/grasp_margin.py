@@ -74,9 +74,24 @@ def margin_line(record: Optional[Dict[str, Any]]) -> str:
     return f"{alpha:.3g} ({record['binding_load']}, {joint})"
 
 
-def cannot_hold_line(record: Optional[Dict[str, Any]], label: str) -> Optional[str]:
-    """The one line printed before the tables when the answer's margin is below 1 (else None)."""
+def cannot_hold_line(record: Optional[Dict[str, Any]], label: str, best_tried: Optional[Dict[str, Any]] = None,
+                     tried: int = 0) -> Optional[str]:
+    """The one line printed before the tables when the answer's margin is below 1 (else None).
+
+    Args:
+        record: the answer's ``hold_record``.
+        label: the object's name.
+        best_tried: in a job that optimised the hold margin, the ``hold_record`` of its best
+            observation, the largest margin of every grasp it tried (None otherwise); below 1, the
+            line says that no grasp tried can hold the object, rather than only the answer.
+        tried: how many grasps the job tried.
+    """
     if not record or "error" in record or record["alpha"] >= 1.0:
         return None
-    return (f"The answer cannot hold the {1000 * record['mass_kg']:.0f} g {label} when lifted and shaken: its hold "
-            f"margin is {margin_line(record)}, below 1 at {record['joint_torque_Nm']:g} N m per joint.")
+    grams, torque = 1000 * record["mass_kg"], record["joint_torque_Nm"]
+    if best_tried and "error" not in best_tried and best_tried["alpha"] < 1.0:
+        return (f"No grasp of this hand can hold the {grams:.0f} g {label} here: the best of the {tried} grasps tried "
+                f"has a hold margin of {margin_line(best_tried)}, below 1 at {torque:g} N m per joint; the answer "
+                "below is the most robust grasp, not a safe one.")
+    return (f"The answer cannot hold the {grams:.0f} g {label} when lifted and shaken: its hold "
+            f"margin is {margin_line(record)}, below 1 at {torque:g} N m per joint.")

@@ -112,3 +112,4 @@ nav:
       - BoTorch's n_w = 32 runs, memory and the allocator: notes/memory.md
       - qNEI's kernel, evaluated lazily: notes/lazy_qnei.md
       - Reproducibility: notes/reproducibility.md
+      - Where the two engines disagree: notes/engine_disagreements.md

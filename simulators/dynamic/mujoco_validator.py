@@ -5,7 +5,8 @@ measurements, in the world of ``simulators.dynamic.mujoco_model``: the fingers s
 static grasp, velocity servos close them at ``joint_speed`` with at most ``joint_torque`` until they
 stop, then the carrier rests, lifts, shakes and holds; slip and rotation of the object's centre
 of mass in the palm frame are measured from the end of closing. Needs the ``mujoco`` package
-(the ``mujoco`` extra).
+(the ``mujoco`` extra); pictures need an OpenGL context MuJoCo can open without a display
+(``MUJOCO_GL=egl`` set before ``mujoco`` is imported).
 """
 
 from __future__ import annotations
@@ -32,7 +33,8 @@ SUBSTEPS = 4
 class MuJoCoGraspValidator(DynamicGraspValidator):
     """Lift-and-shake trials in MuJoCo (module docstring); the interface of ``DynamicGraspValidator``.
 
-    Pictures are not drawn (``simulate(frames=...)`` is refused): the PyBullet validator draws them.
+    Pictures (``simulate(frames=...)``) are taken at the PyBullet validator's times with its camera, so
+    that the two engines' strips of one trial can be set side by side.
     """
 
     engine = "mujoco"
@@ -107,27 +109,41 @@ class MuJoCoGraspValidator(DynamicGraspValidator):
 
     def simulate(self, result, frames: int = 0, camera=None, size: int = 320) -> DynamicOutcome:
         """The lift-and-shake trial of a static ``GraspResult`` in MuJoCo; never raises."""
-        if frames:
-            raise ValueError("the MuJoCo validator draws no pictures (the PyBullet one does)")
+        if frames and camera is None:
+            raise ValueError("camera must be given with frames (see simulators.dynamic.render)")
         started, protocol, dt = time.perf_counter(), self.protocol, self.protocol.time_step
+        self.frames = []
         if result.collided_at_approach:
             return unsimulated(result)
         world, model, data = self.world, self.world.model, self.world.data
+        total = int(round((protocol.close_time + protocol.duration) / dt))
+        shots = set(np.linspace(0, total, frames).round().astype(int).tolist()) if frames else set()
+        renderer = _Pictures(model, camera, size) if frames else None
+
+        def shoot(k: int, phase: str) -> None:
+            if k in shots:
+                self.frames.append((k * dt, phase, renderer(data)))
+
         try:
             palm = self._reset(result)
             limit, closed = int(round(protocol.close_time / dt)), 0
             while closed < limit:
+                shoot(closed, "close")
                 mujoco.mj_step(model, data, self.substeps)
                 closed += 1
                 if closed % _STOP_EVERY == 0 and \
                         np.abs(data.qvel[world.hand_dof[self._flexion]]).max() < protocol.stop_speed:
                     break
+            if frames:  # as the PyBullet validator: the pictures skip the closing time left
+                shots = {k - (limit - closed) for k in shots}
             reference = self._relative()
             steps, rested = int(round(protocol.duration / dt)), int(round(protocol.rest_time / dt))
             settle, slip, angle, k = math.nan, 0.0, 0.0, 0
             forces: List[np.ndarray] = []
             on_table = True
             for k in range(steps + 1):
+                if shots:
+                    shoot(closed + k, protocol.phase_at(k * dt))
                 if k == rested:
                     settle = moved(reference, self._relative())[0]
                 if on_table:
@@ -136,7 +152,7 @@ class MuJoCoGraspValidator(DynamicGraspValidator):
                     forces.append(self._hand_force() / (self.mass * GRAVITY))
                 if k % _CHECK_EVERY == 0 or k == steps:
                     slip, angle = moved(reference, self._relative())
-                    if slip > _ABORT_FACTOR * protocol.threshold:
+                    if not frames and slip > _ABORT_FACTOR * protocol.threshold:
                         break
                 if k == steps:
                     break
@@ -145,9 +161,13 @@ class MuJoCoGraspValidator(DynamicGraspValidator):
             touching = self._touching(world.hand_geoms)
             lifted = float(data.xpos[world.palm][2] - palm[2, 3])
         except Exception as error:  # noqa: BLE001 - a failed simulation is a failed trial
+            if renderer is not None:
+                renderer.close()
             self._connect()
             return unsimulated(result, error=f"dynamic simulation (mujoco): {type(error).__name__}: {error}",
                                seconds=time.perf_counter() - started)
+        if renderer is not None:
+            renderer.close()
         if math.isnan(settle):
             settle = slip
         lift_force = tuple(float(v) for v in np.mean(forces, axis=0)) if forces else None
@@ -155,3 +175,33 @@ class MuJoCoGraspValidator(DynamicGraspValidator):
                               touching, lifted, float(result.quality), bool(result.force_closure),
                               int(result.num_contacts), seconds=time.perf_counter() - started,
                               ended_at=(closed + k) * dt, closing_time=closed * dt, lift_force=lift_force)
+
+
+class _Pictures:
+    """MuJoCo pictures of a world from the PyBullet validator's ``(eye, target, up)`` camera (z up).
+
+    Raises:
+        RuntimeError: MuJoCo cannot open an OpenGL context (set ``MUJOCO_GL=egl`` before importing it).
+    """
+
+    def __init__(self, model, camera, size: int) -> None:
+        eye, target, _ = (np.asarray(v, dtype=np.float64) for v in camera)
+        try:
+            self.renderer = mujoco.Renderer(model, size, size)
+        except Exception as error:  # noqa: BLE001 - MuJoCo's GL errors are of several types
+            raise RuntimeError(f"MuJoCo cannot draw pictures here ({type(error).__name__}: {error}); set "
+                               "MUJOCO_GL=egl before mujoco is imported") from None
+        forward = (target - eye) / np.linalg.norm(target - eye)
+        model.vis.global_.fovy = 40.0  # the PyBullet pictures' field of view
+        self.camera = mujoco.MjvCamera()
+        self.camera.lookat[:] = target
+        self.camera.distance = float(np.linalg.norm(target - eye))
+        self.camera.azimuth = float(np.degrees(np.arctan2(forward[1], forward[0])))
+        self.camera.elevation = float(np.degrees(np.arcsin(forward[2])))
+
+    def __call__(self, data) -> np.ndarray:
+        self.renderer.update_scene(data, self.camera)
+        return np.ascontiguousarray(self.renderer.render())
+
+    def close(self) -> None:
+        self.renderer.close()

@@ -185,8 +185,8 @@ class PyBulletGraspSimulator:
         if getattr(self, "client", -1) >= 0:
             try:
                 p.disconnect(physicsClientId=self.client)
-            except p.error:
-                pass  # the server is already gone; nothing left to release
+            except Exception:  # noqa: BLE001 - the server is already gone (or, at exit, the module)
+                pass
             self.client = -1
 
     def __del__(self) -> None:

@@ -240,7 +240,9 @@ def test_a_problem_with_a_pose_noise_is_validated_under_it(tmp_path, fake_proble
             return {"params": list(x), "hand_pose": [[1.0]]}, validator.trial(x)
 
     drawn = []
-    monkeypatch.setattr(validate, "_physical_trials", lambda simulator, noise: drawn.append(noise) or Perturbation())
+    from ubotorch.experiments.validation import physical_trials
+
+    monkeypatch.setattr(physical_trials, "of_problem", lambda simulator, noise: drawn.append(noise) or Perturbation())
     made = spec_module.load_problem
     monkeypatch.setattr(spec_module, "load_problem", lambda factory, name: type(
         "Problem", (), {"objective": made(factory, name).objective, "pose_noise": "joints:0.5deg"})())

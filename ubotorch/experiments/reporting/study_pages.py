@@ -143,6 +143,14 @@ def _lift_and_shake(folder: Path) -> List[str]:
                   f"({calibration['grasps_per_object']} per object, {calibration['selection']}; `calibration.json`). "
                   "Seconds of CPU per trial: " + ", ".join(f"{k} {v:.2f}" for k, v in seconds.items()) + ".", "",
                   *tables.engine_agreement_table(calibration), ""]
+    disagreements = tables.read_json(folder, "disagreements.json")
+    if disagreements is not None:
+        lines += ["## Where the engines disagree", "",
+                  f"{len(disagreements['strips'])} of the grasps on which the engines disagree, each trial simulated "
+                  "again in both engines with pictures at the same times from the same camera (`ubotorch validate "
+                  "strips`, `disagreements.json`): PyBullet's pictures above MuJoCo's. What the pictures show, and "
+                  "which engine's behaviour is right, is in the notes (`docs/notes/engine_disagreements.md`).", "",
+                  *tables.disagreement_table(disagreements), ""]
     if sweep is not None:
         lines += ["## Sweeps of the protocol", "",
                   f"{sweep['trials']} noisy trials (sigma_x = {sweep['noise']}) of one answer per setting, the other "
@@ -243,7 +251,8 @@ PAGES: Dict[str, StudyPage] = {
         "The object rests on a table, torque-limited fingers close until they stop, the hand lifts and shakes it "
         "(docs/lift_and_shake.md); the same trials in PyBullet and MuJoCo, and sweeps of the joint torque and the "
         "object's density on one answer.",
-        ("ubotorch validate calibrate --grasps 120 --out results/lift_and_shake/calibration.json",),
+        ("ubotorch validate calibrate --grasps 120 --out results/lift_and_shake/calibration.json",
+         "ubotorch validate strips --grasps 8 --out results/lift_and_shake/calibration.json"),
         (_lift_and_shake,)),
     "robust_rules": StudyPage(
         "Integration rules on the true functions",

@@ -9,7 +9,7 @@ import json
 import re
 import statistics
 from pathlib import Path
-from typing import Dict, List, Optional
+from typing import Any, Dict, List, Optional
 
 __all__ = ["METRIC_COLUMNS", "bo_ubo_reading", "embed", "figure", "format_number", "format_p", "held", "metric_table",
            "quality_map_table",
@@ -231,4 +231,18 @@ def metric_table(check: dict) -> List[str]:
         lines.append(f"| {name} | {entry['grasps']} | {entry['holding']} | {entry['mean_held_rate']:.2f} | "
                      + " | ".join(f"{cell(entry['spearman'][key])} / {cell(entry['auroc'][key])}"
                                   for key, _ in METRIC_COLUMNS) + " |")
+    return lines
+
+
+def disagreement_table(disagreements: Dict[str, Any]) -> List[str]:
+    """Per strip of ``disagreements.json``: each engine's verdict of the re-run, slip and turn, and the picture."""
+    def verdict(entry: Dict[str, Any]) -> str:
+        word = "held" if entry["held"] else ("dropped" if entry["in_contact"] else "fell out")
+        return f"{word}, {1000 * entry['displacement']:.0f} mm, {entry['rotation']:.0f}°"
+
+    lines = ["| object | grasp | PyBullet | MuJoCo | as in the cross-check | strip |", "|---|---|---|---|---|---|"]
+    for strip in disagreements["strips"]:
+        same = all(strip[e]["held"] == strip["recorded"][e] for e in ("pybullet", "mujoco"))
+        lines.append(f"| {strip['object']} | {strip['index']} | {verdict(strip['pybullet'])} | "
+                     f"{verdict(strip['mujoco'])} | {'yes' if same else 'no'} | [{Path(strip['file']).name}]({strip['file']}) |")
     return lines

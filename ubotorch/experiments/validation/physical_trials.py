@@ -17,7 +17,7 @@ import numpy as np
 
 from ubotorch.loop.seeding import derive_seed
 
-__all__ = ["PhysicalTrials"]
+__all__ = ["PhysicalTrials", "of_problem"]
 
 
 class PhysicalTrials:
@@ -53,3 +53,10 @@ class PhysicalTrials:
                                           error=f"static grasp: {type(error).__name__}: {error}",
                                           seconds=time.perf_counter() - started)
         return fields, dataclasses.replace(validator.simulate(result), seconds=time.perf_counter() - started)
+
+
+def of_problem(simulator, pose_noise: str) -> PhysicalTrials:
+    """The trials of a problem whose answers are validated under the physical noise ``pose_noise`` (a ``--noise`` string)."""
+    from simulators.grasp.physical import physical_noise
+
+    return PhysicalTrials(physical_noise(simulator, pose_noise), pose_noise)

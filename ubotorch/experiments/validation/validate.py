@@ -291,15 +291,6 @@ def _grasp_runs(folder: Path):
     return found
 
 
-def _physical_trials(simulator, pose_noise: str):
-    """The ``PhysicalTrials`` of a problem whose answers are validated under the physical noise ``pose_noise``."""
-    from simulators.grasp.physical import physical_noise
-
-    from .physical_trials import PhysicalTrials
-
-    return PhysicalTrials(physical_noise(simulator, pose_noise), pose_noise)
-
-
 def validate_runs(folder: PathLike, trials: int, noise: Optional[float] = None, seed: Optional[int] = 0,
                   out: Optional[PathLike] = None, progress: Optional[Callable[[str, int], Callable[[], None]]] = None,
                   protocol=None, cache_dir: Optional[PathLike] = None, engine: str = "pybullet") -> Dict[str, Any]:
@@ -329,6 +320,8 @@ def validate_runs(folder: PathLike, trials: int, noise: Optional[float] = None, 
 
     from ubotorch.experiments.reporting.report import paired_tests
     from ubotorch.experiments.framework.spec import load_problem
+
+    from .physical_trials import of_problem as _physical_trials
 
     folder, seed = Path(folder), 0 if seed is None else int(seed)
     out = Path(out) if out is not None else folder

@@ -24,7 +24,8 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     add("path", metavar="RESULT_OR_RUN_FOLDER",
         help="a ubotorch grasp output folder (or its result.json), a reproduction folder such as results/grasp, "
              "'calibrate': the PyBullet / MuJoCo cross-check of the trial, written to --out (a .json file), or "
-             "'metrics': how well each static metric predicts the held rate, written to the --out folder")
+             "'metrics': how well each static metric predicts the held rate, written to the --out folder, or 'strips': "
+             "pictures of the grasps on which the two engines disagree, from the cross-check file --out")
     add("--trials", type=int, default=20, help="lift-and-shake trials per answer (default: 20)")
     add("--noise", type=float, default=None, metavar="SIGMA",
         help="input noise sigma_x in normalised units (default: the job's or each run's, 0.03 in the paper)")
@@ -39,7 +40,8 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     add("--engine", choices=("pybullet", "mujoco"), default="pybullet",
         help="physics engine of the trials (default: pybullet; mujoco needs the mujoco extra and draws no pictures)")
     add("--grasps", type=int, default=60, help="calibrate, metrics: grasps per object (calibrate: across the "
-                                               "static-quality range; metrics: uniform over the facet) (default: 60)")
+                                               "static-quality range; metrics: uniform over the facet) (default: 60); "
+                                               "strips: the strips drawn")
     add("--objects", default=None, help="calibrate, metrics: comma-separated objects (default: glass, mug, bunny, "
                                         "carton, bottle, drill)")
     add("--workers", type=int, default=1, help="metrics: worker processes, one object each at a time (default: 1)")
@@ -182,6 +184,35 @@ def _metrics(args: argparse.Namespace, protocol) -> int:
     return 0
 
 
+def _strips(args: argparse.Namespace) -> int:
+    """``ubotorch validate strips --out CALIBRATION.json``: the two engines' pictures where they disagree."""
+    fail = args._parser.error
+    problems = [] if args.grasps >= 1 else [f"--grasps must be >= 1, got {args.grasps}"]
+    if args.out is None or not Path(args.out).is_file():
+        problems.append(f"strips needs --out CALIBRATION.json, an existing cross-check file, got {args.out!r}")
+    os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported: pictures without a display
+    from simulators.dynamic.engines import engine_available
+
+    if not engine_available("mujoco"):
+        problems.append("strips needs MuJoCo: pip install 'ubotorch[mujoco]'")
+    if problems:
+        fail("; ".join(problems))
+    from ubotorch.experiments.validation.engine_strips import disagreement_strips
+
+    progress, close = _bar(args.quiet)
+    try:
+        summary = disagreement_strips(args.out, args.grasps, progress=progress)
+    except (ValueError, RuntimeError, KeyError) as error:
+        close()
+        fail(f"strips: {error}")
+    close()
+    for strip in summary["strips"]:
+        verdicts = ", ".join(f"{engine} {'held' if strip[engine]['held'] else 'dropped'}" for engine in ("pybullet", "mujoco"))
+        print(f"{strip['object']} grasp {strip['index']}: {verdicts} -> {strip['file']}")
+    print(f"written beside {args.out}: disagreements.json, disagreements/")
+    return 0
+
+
 def _number(value) -> str:
     return "n/a" if value is None else f"{value:.2f}"
 
@@ -189,6 +220,8 @@ def _number(value) -> str:
 def main(args: argparse.Namespace) -> int:
     """Check the options and the input, validate, print the success rates."""
     fail = args._parser.error
+    if args.path == "strips" and not Path(args.path).exists():
+        return _strips(args)
     if args.path in ("calibrate", "metrics") and not Path(args.path).exists():
         protocol, protocol_problem = _protocol(args.protocol)
         if protocol_problem:

@@ -122,16 +122,20 @@ def _bar(quiet: bool):
     return progress, lambda: [bar.close() for bar in bars]
 
 
+def _needs_mujoco(what: str) -> List[str]:
+    """``[message]`` when the MuJoCo package that ``what`` needs is missing, else ``[]``."""
+    from simulators.dynamic.engines import engine_available
+
+    return [] if engine_available("mujoco") else [f"{what} needs MuJoCo: pip install 'ubotorch[mujoco]'"]
+
+
 def _calibrate(args: argparse.Namespace, protocol) -> int:
     """``ubotorch validate calibrate --out FILE.json``: the engine cross-check."""
     fail = args._parser.error
     problems = [] if args.grasps >= 1 else [f"--grasps must be >= 1, got {args.grasps}"]
     if args.out is None or not str(args.out).endswith(".json"):
         problems.append(f"calibrate needs --out FILE.json, got {args.out!r}")
-    from simulators.dynamic.engines import engine_available
-
-    if not engine_available("mujoco"):
-        problems.append("calibrate needs MuJoCo: pip install 'ubotorch[mujoco]'")
+    problems += _needs_mujoco("calibrate")
     if problems:
         fail("; ".join(problems))
     from ubotorch.experiments.validation.calibrate import calibrate
@@ -191,10 +195,7 @@ def _strips(args: argparse.Namespace) -> int:
     if args.out is None or not Path(args.out).is_file():
         problems.append(f"strips needs --out CALIBRATION.json, an existing cross-check file, got {args.out!r}")
     os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported: pictures without a display
-    from simulators.dynamic.engines import engine_available
-
-    if not engine_available("mujoco"):
-        problems.append("strips needs MuJoCo: pip install 'ubotorch[mujoco]'")
+    problems += _needs_mujoco("strips")
     if problems:
         fail("; ".join(problems))
     from ubotorch.experiments.validation.engine_strips import disagreement_strips
@@ -233,10 +234,7 @@ def main(args: argparse.Namespace) -> int:
     if protocol_problem:
         problems.append(protocol_problem)
     if args.engine == "mujoco":
-        from simulators.dynamic.engines import engine_available
-
-        if not engine_available("mujoco"):
-            problems.append("--engine mujoco needs MuJoCo: pip install 'ubotorch[mujoco]'")
+        problems += _needs_mujoco("--engine mujoco")
     if problems:
         fail("; ".join(problems))
     from .validate import ValidationInputError, validate_result, validate_runs

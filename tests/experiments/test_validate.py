@@ -254,3 +254,28 @@ def test_a_problem_with_a_pose_noise_is_validated_under_it(tmp_path, fake_proble
     assert header["noise"] == Perturbation.noise and [t["index"] for t in trials] == [0, 1, 2]
     assert all(t["hand_pose"] == [[1.0]] for t in trials)
     assert summary["problems"]["glass"]["methods"]["ubo"]["mean"] == 1.0  # the answer itself, x0 > 0.5
+
+
+def test_workers_give_the_same_trials_and_summary(tmp_path, monkeypatch):
+    """Answers validated by a pool of processes: the same trial files and validation.json as in one process."""
+    from ubotorch.experiments.validation import answer_trials
+
+    monkeypatch.setattr(answer_trials, "CHUNK", 1)  # one task per answer, finishing in any order
+    folders = [tmp_path / "single", tmp_path / "pooled"]
+    for folder in folders:
+        runs = folder / "runs"
+        runs.mkdir(parents=True)
+        for method, x in (("bo", [0.4, 0.5]), ("ubo", [0.45, 0.55])):
+            log = JsonLines(runs / f"glass-{method}-000.jsonl")
+            log.append({"type": "spec", "spec": {"problem": "glass", "method": method, "run": 0, "base_seed": 0,
+                                                 "factory": "ubotorch.experiments.studies.grasp:make_problem",
+                                                 "input_noise_std": 0.03}})
+            log.append({"type": "done", "evaluations": 1, "failed": 0, "iterations": 0, "seconds": 0.0, "x_best": x,
+                        "final": {"mean": 0.0, "worst": 0.0, "std": 0.0}})
+    one = validate_runs(folders[0], trials=2, seed=1)
+    pooled = validate_runs(folders[1], trials=2, seed=1, workers=2)
+    assert pooled == one
+    for name in ("glass-bo-000.jsonl", "glass-ubo-000.jsonl"):
+        strip = lambda lines: [{k: v for k, v in r.items() if k != "seconds"} for r in lines]  # noqa: E731
+        assert strip(JsonLines(folders[1] / "validation" / name).read_raw()) == \
+            strip(JsonLines(folders[0] / "validation" / name).read_raw())

@@ -293,7 +293,8 @@ def _grasp_runs(folder: Path):
 
 def validate_runs(folder: PathLike, trials: int, noise: Optional[float] = None, seed: Optional[int] = 0,
                   out: Optional[PathLike] = None, progress: Optional[Callable[[str, int], Callable[[], None]]] = None,
-                  protocol=None, cache_dir: Optional[PathLike] = None, engine: str = "pybullet") -> Dict[str, Any]:
+                  protocol=None, cache_dir: Optional[PathLike] = None, engine: str = "pybullet",
+                  workers: int = 1) -> Dict[str, Any]:
     """Validate every finished grasp run's final answer of a reproduction folder (resumable).
 
     Args:
@@ -306,6 +307,7 @@ def validate_runs(folder: PathLike, trials: int, noise: Optional[float] = None, 
         progress: ``(description, total) -> tick``.
         protocol, cache_dir: of the validators.
         engine: ``"pybullet"`` or ``"mujoco"`` (``simulators.dynamic.engines``).
+        workers: processes validating answers in parallel (``answer_trials``); the trials are the same.
 
     Returns:
         ``validation.json``'s content: ``{"trials", "seed", "protocol", "problems": {problem:
@@ -316,12 +318,11 @@ def validate_runs(folder: PathLike, trials: int, noise: Optional[float] = None, 
     Raises:
         ValidationInputError: no finished run, or a trial file of another validation.
     """
-    from simulators import LiftAndShake, make_validator
+    from simulators import LiftAndShake
 
     from ubotorch.experiments.reporting.report import paired_tests
-    from ubotorch.experiments.framework.spec import load_problem
 
-    from .physical_trials import of_problem as _physical_trials
+    from .answer_trials import answer_trials
 
     folder, seed = Path(folder), 0 if seed is None else int(seed)
     out = Path(out) if out is not None else folder
@@ -330,36 +331,8 @@ def validate_runs(folder: PathLike, trials: int, noise: Optional[float] = None, 
         raise ValidationInputError(f"{folder} holds no finished run (runs/*.jsonl with a done line)")
     protocol = LiftAndShake() if protocol is None else protocol
     tick = (progress or (lambda description, total: None))("lift and shake", len(answers) * trials)
-    validators: Dict[str, Any] = {}
-    perturbations: Dict[str, Any] = {}
-    records: Dict[str, Dict[str, Dict[int, List[Dict[str, Any]]]]] = {}
-    skipped: Dict[str, str] = {}
-    objects: Dict[str, str] = {}
-    try:
-        for problem, method, run, spec, x in answers:
-            if problem not in validators:
-                loaded = load_problem(spec["factory"], problem)
-                simulator = getattr(loaded.objective, "simulator", None)
-                validators[problem] = (None if simulator is None
-                                       else make_validator(engine, simulator, protocol, cache_dir))
-                pose_noise = getattr(loaded, "pose_noise", None)
-                perturbations[problem] = (None if simulator is None or pose_noise is None
-                                          else _physical_trials(simulator, pose_noise))
-            validator, perturbation = validators[problem], perturbations[problem]
-            if validator is None:
-                skipped[problem] = "not a grasp problem"
-                continue
-            objects[problem] = validator.simulator.object_name
-            sigma = float(spec["input_noise_std"] if noise is None else noise)
-            key = derive_seed("validate", spec.get("seed_problem") or problem, run, spec.get("base_seed", 0), seed)
-            path = out / "validation" / f"{problem}-{method}-{run:03d}.jsonl"
-            records.setdefault(problem, {}).setdefault(method, {})[run] = run_trials(
-                validator, x, sigma if perturbation is None else perturbation.noise, trials, key, path, tick,
-                perturbation=perturbation)
-    finally:
-        for validator in validators.values():
-            if validator is not None:
-                validator.close()
+    found = answer_trials(answers, trials, noise, seed, out, protocol, cache_dir, engine, tick, workers)
+    records, skipped, objects = found["records"], found["skipped"], found["objects"]
     summary: Dict[str, Any] = {"trials": trials, "seed": seed, "noise": noise, "protocol": protocol.to_dict(),
                                **({} if engine == "pybullet" else {"engine": engine}),
                                "problems": {}, "skipped": skipped,
@@ -367,8 +340,8 @@ def validate_runs(folder: PathLike, trials: int, noise: Optional[float] = None, 
                                        "paired by run (scipy.stats.wilcoxon; p = 1 when all pairs are equal)"}
     for problem, methods in records.items():
         entry: Dict[str, Any] = {"object": objects[problem], "methods": {}}
-        if perturbations.get(problem) is not None:
-            entry["noise"] = perturbations[problem].noise
+        if problem in found["noises"]:
+            entry["noise"] = found["noises"][problem]
         for method, runs in methods.items():
             pooled = [r for trials_of_run in runs.values() for r in trials_of_run]
             rates = {run: float(np.mean([r["held"] for r in rs])) for run, rs in sorted(runs.items())}

@@ -44,7 +44,8 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
                                                "strips: the strips drawn")
     add("--objects", default=None, help="calibrate, metrics: comma-separated objects (default: glass, mug, bunny, "
                                         "carton, bottle, drill)")
-    add("--workers", type=int, default=1, help="metrics: worker processes, one object each at a time (default: 1)")
+    add("--workers", type=int, default=1, help="metrics: worker processes, one object each at a time; a reproduction "
+                                               "folder: processes validating its answers (default: 1)")
     add("--quiet", action="store_true", help="no progress output")
     parser.set_defaults(_parser=parser)
 
@@ -95,6 +96,8 @@ def _problems(args: argparse.Namespace) -> List[str]:
     problems = []
     if args.trials < 1:
         problems.append(f"--trials must be >= 1, got {args.trials}")
+    if args.workers < 1:
+        problems.append(f"--workers must be >= 1, got {args.workers}")
     if args.noise is not None and not (math.isfinite(args.noise) and args.noise >= 0):
         problems.append(f"--noise must be a finite number >= 0, got {args.noise}")
     if args.out is not None:
@@ -247,7 +250,7 @@ def main(args: argparse.Namespace) -> int:
                                       protocol=protocol, engine=args.engine)
         else:
             summary = validate_runs(source, args.trials, args.noise, args.seed, args.out, progress, protocol=protocol,
-                                    engine=args.engine)
+                                    engine=args.engine, workers=args.workers)
     except ValidationInputError as error:
         close()
         fail(str(error))

@@ -225,7 +225,7 @@ PAGES: Dict[str, StudyPage] = {
         f"the robot's encoder noise (0.5 degrees on every arm joint, 6-DoF palm errors); {_PAIRED}.",
         ("ubotorch validate metrics --grasps 60 --trials 20 --workers 2 --out results/grasp_hold",
          "ubotorch reproduce hold --runs 10 --workers 2 --out results/grasp_hold",
-         "ubotorch validate results/grasp_hold --trials 50"),
+         "ubotorch validate results/grasp_hold --trials 50 --workers 2"),
         (_metric_check, _reading, _embedded("table.md", "BO against UBO on the hold margin"), _validation)),
     "robust": StudyPage(
         "Robust BO compared",

@@ -30,7 +30,7 @@ def _chunk_trials(answers: Sequence[Answer], trials: int, noise: Optional[float]
     from ubotorch.experiments.framework.spec import load_problem
 
     from .physical_trials import of_problem
-    from .validate import run_trials
+    from .trials import run_trials
 
     validators: Dict[str, Any] = {}
     perturbations: Dict[str, Any] = {}

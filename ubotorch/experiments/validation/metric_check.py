@@ -4,7 +4,7 @@ Per object, ``grasps`` grasps are drawn uniformly over the object's default face
 object's name, one draw at a time; approach collisions and poses where fewer than two contacts
 form are redrawn, so every grasp touches, and a larger ``grasps`` extends the same sequence). Each is scored statically by every metric at its nominal pose (the hold margin,
 Ferrari–Canny's ε, the Simox volume, force closure) and lifted and shaken ``trials`` times under
-the input noise σₓ (``ubotorch.experiments.validation.validate.run_trials``). Per object and
+the input noise σₓ (``ubotorch.experiments.validation.trials.run_trials``). Per object and
 metric the summary gives Spearman's ρ between the metric and the held rate, and the AUROC of the
 metric for "held in at least half of the trials" (None where no grasp, or every grasp, holds).
 

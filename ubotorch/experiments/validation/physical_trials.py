@@ -3,7 +3,7 @@
 Trial ``i`` puts the hand's base at ``simulators.grasp.physical.noisy_hand_poses(simulator, model, x, 1,
 derive_seed("validate", seed, i))``: one 6-DoF palm error per trial, drawn from the same model the
 robustness check uses, seeded by (seed, i) so that a validation grown from N to M trials keeps its
-first N (as the isotropic trials of ``validation.validate.trial_params`` do).
+first N (as the isotropic trials of ``validation.trials.trial_params`` do).
 """
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ __all__ = ["PhysicalTrials", "of_problem"]
 
 
 class PhysicalTrials:
-    """A ``perturbation`` of ``validation.validate.run_trials``: trials under a physical noise model.
+    """A ``perturbation`` of ``validation.trials.run_trials``: trials under a physical noise model.
 
     Args:
         model: ``simulators.grasp.physical.physical_noise`` of the validator's simulator.

@@ -27,14 +27,13 @@ import json
 import math
 import os
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Dict, Optional, Sequence, Tuple, Union
 
 import numpy as np
-import torch
 
-from ubotorch.evaluation import perturb
-from ubotorch.loop.records import JsonLines
 from ubotorch.loop.seeding import derive_seed
+
+from .trials import ValidationInputError, noise_record, run_trials, trial_params
 
 __all__ = ["FIGURE_FILE", "STRIP_FILE", "SUMMARY_FILE", "TRIALS_FILE", "ValidationInputError", "point_biserial", "run_trials",
            "strip_title", "summarize_trials", "trial_params", "validate_answer", "validate_result", "validate_runs",
@@ -47,10 +46,6 @@ TRIALS_FILE, SUMMARY_FILE, STRIP_FILE = "validation.jsonl", "validation.json", "
 FIGURE_FILE = "validation.png"
 #: Two-sided 95 % normal quantile.
 _Z95 = 1.959963984540054
-
-
-class ValidationInputError(ValueError):
-    """An input the validation cannot use (a result file, a run folder, a trial file of another validation)."""
 
 
 def wilson_interval(successes: int, trials: int, z: float = _Z95) -> Tuple[float, float]:
@@ -76,81 +71,6 @@ def point_biserial(held: Sequence[bool], quality: Sequence[float]) -> Optional[f
     if a.size < 2 or np.ptp(a) == 0 or np.ptp(b) == 0:
         return None
     return float(np.corrcoef(a, b)[0, 1])
-
-
-def _header(x: Sequence[float], noise: float, seed: int, protocol, engine: str = "pybullet") -> Dict[str, Any]:
-    # Through JSON once, so that it compares equal to what a file gives back; the default
-    # engine is not named, so that the files written before there were two still match.
-    extra = {} if engine == "pybullet" else {"engine": engine}
-    return json.loads(json.dumps({"type": "validation", "x": [float(v) for v in x], "noise": _noise(noise),
-                                  "seed": int(seed), "protocol": protocol.to_dict(), **extra}))
-
-
-def _noise(noise: Union[float, str]) -> Union[float, str]:
-    # sigma_x, or the words of a perturbation's own noise (a job's physical noise)
-    return noise if isinstance(noise, str) else float(noise)
-
-
-def trial_params(x: Sequence[float], noise: float, seed: int, index: int) -> torch.Tensor:
-    """The parameters of trial ``index``: ``perturb(x, noise, 1, derive_seed("validate", seed, index))``."""
-    return perturb(torch.tensor(list(x), dtype=torch.float64), float(noise), 1, derive_seed("validate", seed, index))[0]
-
-
-def run_trials(validator, x: Sequence[float], noise: float, trials: int, seed: int, path: Optional[PathLike] = None,
-               tick: Tick = None, restart: bool = False, perturbation: Optional[Callable] = None
-               ) -> List[Dict[str, Any]]:
-    """The first ``trials`` trial records of answer ``x``; those already in ``path`` are not rerun.
-
-    Args:
-        validator: a ``simulators.dynamic.validator.DynamicGraspValidator``.
-        x: the answer (normalised parameters).
-        noise: σ of the input noise (normalised units).
-        trials: N.
-        seed: seed of the perturbations.
-        path: the JSON-lines file (``None``: nothing is written).
-        tick: called after each trial (and once per trial found in the file).
-        restart: a file of another validation is replaced instead of refused.
-        perturbation: ``(validator, x, seed, index) -> (fields, DynamicOutcome)``, trial ``index``
-            drawn from another noise (``noise`` then names it); None: :func:`trial_params`.
-
-    Returns:
-        ``trials`` dicts: ``index``, ``params`` (or the perturbation's fields) and the ``DynamicOutcome`` fields.
-
-    Raises:
-        ValidationInputError: ``path`` holds another validation (and not ``restart``); nothing is written then.
-    """
-    header = _header(x, noise, seed, validator.protocol, getattr(validator, "engine", "pybullet"))
-    log = JsonLines(path) if path is not None else None
-    done: List[Dict[str, Any]] = []
-    if log is not None:
-        lines = log.read_raw(repair=True)
-        if lines and lines[0] != header:
-            if not restart:
-                changed = [key for key in header if lines[0].get(key) != header[key]]
-                raise ValidationInputError(f"{path} holds another validation (its {', '.join(changed) or 'header'} "
-                                           f"differ): remove it or write elsewhere")
-            lines = []
-            log.path.unlink()
-        done = [line for line in lines[1:] if line.get("type") == "trial"][:trials]
-        if not lines:
-            log.path.parent.mkdir(parents=True, exist_ok=True)
-            log.append(header)
-    for _ in done:
-        if tick is not None:
-            tick()
-    for index in range(len(done), trials):
-        if perturbation is None:
-            params = trial_params(x, noise, seed, index)
-            fields, outcome = {"params": params.tolist()}, validator.trial(params)
-        else:
-            fields, outcome = perturbation(validator, x, seed, index)
-        record = {"type": "trial", "index": index, **fields, **outcome.to_dict()}
-        if log is not None:
-            log.append(record)
-        done.append(record)
-        if tick is not None:
-            tick()
-    return done
 
 
 def summarize_trials(records: Sequence[Dict[str, Any]]) -> Dict[str, Any]:
@@ -194,7 +114,7 @@ def validate_answer(validator, x: Sequence[float], noise: float, trials: int, se
         nominal = render_lift_and_shake(validator, validator.simulator.grasp(list(x)))
     else:
         nominal = validator.trial(list(x))
-    return {**summarize_trials(records), "x": [float(v) for v in x], "noise": _noise(noise), "trial_seed": int(seed),
+    return {**summarize_trials(records), "x": [float(v) for v in x], "noise": noise_record(noise), "trial_seed": int(seed),
             "mass_kg": validator.mass, "protocol": validator.protocol.to_dict(), "nominal": nominal.to_dict()}
 
 

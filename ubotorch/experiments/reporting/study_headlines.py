@@ -117,7 +117,9 @@ def _grasp_hold(folder: Path) -> Optional[str]:
     held = (read_json(folder, "summary.json") or {}).get("objects", {})
     cells = [f"{name} {100 * e['held_bo']:.0f} / {100 * e['held_ubo']:.0f} % (p = {format_p(e['p'])})"
              for name, e in held.items() if e["held_bo"] is not None and e["held_ubo"] is not None]
-    return f"{text}; BO / UBO on the hold margin, answers held: " + "; ".join(cells) if cells else text
+    trials = (read_json(folder, "validation.json") or {}).get("trials")
+    return (f"{text}; BO / UBO on the hold margin, answers held under the robot's pose noise ({trials} trials each): "
+            + "; ".join(cells)) if cells else text
 
 
 def _quality_maps(folder: Path) -> Optional[str]:
@@ -148,7 +150,7 @@ HEADLINES: Dict[str, Tuple[str, Callable[[Path], Optional[str]]]] = {
     "robust_extend": ("Robust BO, noise beyond the box", _robust_extend),
     "robust_rules": ("Integration rules, no GP", _rules),
     "lift_and_shake": ("Lift and shake, two engines", _lift_and_shake),
-    "grasp_hold": ("Does a metric predict holding?", _grasp_hold),
+    "grasp_hold": ("Grasps that hold", _grasp_hold),
     "ablations": ("Departures from the paper", _ablations),
     "quality_maps": ("Grasp landscapes", _quality_maps),
     "benchmarks": ("Speed", _benchmarks),

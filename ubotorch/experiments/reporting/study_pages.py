@@ -76,8 +76,10 @@ def _validation(folder: Path) -> List[str]:
     validation = tables.read_json(folder, "validation.json")
     if validation is None:
         return []
+    noises = sorted({entry["noise"] for entry in validation["problems"].values() if "noise" in entry})
+    noise = f"the robot's pose noise ({', '.join(noises)})" if noises else "the input noise"
     return ["## Does the answer hold when lifted?", "",
-            "Every final answer re-grasped under the input noise with the object as a dynamic body, lifted and "
+            f"Every final answer re-grasped under {noise} with the object as a dynamic body, lifted and "
             "shaken (`ubotorch validate`; BO's and UBO's answers of one run meet the same perturbations):", "",
             *tables.validation_table(validation, _labels(folder)), ""]
 

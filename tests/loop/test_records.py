@@ -103,3 +103,19 @@ def test_compress_rewrites_old_evaluation_lines_lean_and_leaves_the_others(tmp_p
             k: v for k, v in old.items() if k != "lengthscales"}
         assert JsonLines(runs / f"{name}.loop.jsonl").read()[1].lengthscales == [[1.0]]
     assert compress_folder(str(tmp_path))[0] == 0  # lean and compacted: nothing left to do
+
+
+def test_compress_keeps_trial_files_byte_for_byte(tmp_path):
+    import lzma
+
+    from ubotorch.experiments.framework.compress import compress_folder
+
+    (tmp_path / "runs").mkdir()
+    trials = tmp_path / "validation"
+    trials.mkdir()
+    text = '{"type": "validation", "lengthscales": [[1.0]]}\n{"type": "trial", "index": 0}\n{"type": "tri'
+    (trials / "glass-bo-000.jsonl").write_text(text)
+    assert compress_folder(str(tmp_path))[0] == 1
+    assert not (trials / "glass-bo-000.jsonl").exists()
+    assert lzma.decompress((trials / "glass-bo-000.jsonl.xz").read_bytes()).decode() == text[: text.rfind("\n") + 1]
+    assert [r["type"] for r in JsonLines(trials / "glass-bo-000.jsonl").read_raw()] == ["validation", "trial"]

@@ -1,6 +1,7 @@
 """``ubotorch reproduce compress DIR``: compact a study folder's run files to xz, losslessly.
 
-Every ``runs/*.jsonl`` (run files and loop logs, finished or not) becomes ``*.jsonl.xz``, its
+Every ``runs/*.jsonl`` (run files and loop logs, finished or not) and every lift-and-shake trial
+file ``validation/*.jsonl`` becomes ``*.jsonl.xz`` (trial files byte for byte), the run files
 lines in the format the current code writes (evaluation lines without the lengthscales their raw
 state determines, :func:`ubotorch.loop.records.lean_evaluation`), and compacted files written before
 that format are rewritten in it. Reports read both forms the same way and a compacted unfinished
@@ -20,7 +21,8 @@ __all__ = ["compress_folder", "configure_parser", "main"]
 
 
 def compress_folder(out_dir: str) -> tuple:
-    """Compact every JSON-lines file under ``out_dir/runs``; returns ``(files, bytes before, bytes after)``.
+    """Compact every JSON-lines file under ``out_dir/runs`` and ``out_dir/validation``; returns ``(files, bytes
+    before, bytes after)``.
 
     ``bytes before`` counts the files as they were (plain or compressed); files already lean and
     compressed are left untouched and not counted.
@@ -39,6 +41,10 @@ def compress_folder(out_dir: str) -> tuple:
         if lean != data:
             write_atomically(path, lzma.compress(lean, preset=9 | lzma.PRESET_EXTREME))
             files, before, after = files + 1, before + size, after + path.stat().st_size
+    for path in sorted((Path(out_dir) / "validation").glob("*.jsonl")):  # trial files: kept as they are
+        size, log = path.stat().st_size, JsonLines(path)
+        if log.compact():
+            files, before, after = files + 1, before + size, after + log.compressed_path.stat().st_size
     return files, before, after
 
 
@@ -67,5 +73,5 @@ def main(args: argparse.Namespace) -> int:
         print(f"ubotorch reproduce compress: {args.dir}/runs is not a folder")
         return 1
     files, before, after = compress_folder(args.dir)
-    print(f"{files} files compacted under {args.dir}/runs: {before / 1e6:.1f} MB -> {after / 1e6:.1f} MB")
+    print(f"{files} files compacted under {args.dir}: {before / 1e6:.1f} MB -> {after / 1e6:.1f} MB")
     return 0

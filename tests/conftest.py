@@ -1,6 +1,6 @@
-"""Shared test setup: double precision by default, a non-interactive matplotlib backend, caches in
-a temporary folder, one thread per parallel worker, and a BoTorch twin of a ubotorch GP for
-cross-checks against an independent library."""
+"""Shared test setup: double precision by default, a non-interactive matplotlib backend and MuJoCo's
+display-free EGL, caches in a temporary folder, one thread per parallel worker, and a BoTorch twin
+of a ubotorch GP for cross-checks against an independent library."""
 import os
 import shutil
 import tempfile
@@ -16,6 +16,7 @@ import pytest
 import torch
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+os.environ.setdefault("MUJOCO_GL", "egl")  # read when mujoco is first imported: pictures without a display
 if os.environ.get("PYTEST_XDIST_WORKER"):
     torch.set_num_threads(1)
 

@@ -20,7 +20,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from simulators.dynamic.validator import DynamicGraspValidator
-from simulators.dynamic.outcome import DynamicOutcome, moved, unsimulated
+from simulators.dynamic.outcome import DynamicOutcome, moved, picture_steps, unsimulated
 from simulators.dynamic.world import GRAVITY
 from simulators.dynamic.mujoco_model import MuJoCoWorld, build_mujoco_world
 
@@ -116,8 +116,7 @@ class MuJoCoGraspValidator(DynamicGraspValidator):
         if result.collided_at_approach:
             return unsimulated(result)
         world, model, data = self.world, self.world.model, self.world.data
-        total = int(round((protocol.close_time + protocol.duration) / dt))
-        shots = set(np.linspace(0, total, frames).round().astype(int).tolist()) if frames else set()
+        shots = picture_steps(protocol, frames)
         renderer = _Pictures(model, camera, size) if frames else None
 
         def shoot(k: int, phase: str) -> None:
@@ -134,8 +133,7 @@ class MuJoCoGraspValidator(DynamicGraspValidator):
                 if closed % _STOP_EVERY == 0 and \
                         np.abs(data.qvel[world.hand_dof[self._flexion]]).max() < protocol.stop_speed:
                     break
-            if frames:  # as the PyBullet validator: the pictures skip the closing time left
-                shots = {k - (limit - closed) for k in shots}
+            shots = picture_steps(protocol, frames, closed)
             reference = self._relative()
             steps, rested = int(round(protocol.duration / dt)), int(round(protocol.rest_time / dt))
             settle, slip, angle, k = math.nan, 0.0, 0.0, 0

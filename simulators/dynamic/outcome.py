@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Dict, Optional, Sequence, Tuple
+from typing import Any, Dict, Optional, Sequence, Set, Tuple
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-__all__ = ["DynamicOutcome", "moved", "pose_matrix", "unsimulated"]
+__all__ = ["DynamicOutcome", "moved", "picture_steps", "pose_matrix", "unsimulated"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,3 +90,18 @@ def moved(reference: np.ndarray, now: np.ndarray) -> Tuple[float, float]:
     """Translation (m) and rotation (deg) from pose ``reference`` to pose ``now`` (``4 x 4``)."""
     rotation = Rotation.from_matrix(reference[:3, :3].T @ now[:3, :3]).magnitude()
     return float(np.linalg.norm(now[:3, 3] - reference[:3, 3])), float(np.degrees(rotation))
+
+
+def picture_steps(protocol, frames: int, closed: Optional[int] = None) -> Set[int]:
+    """The steps at which a pictured trial takes its ``frames`` pictures (either engine's validator).
+
+    Evenly spread over the longest trial (all of ``close_time``, then ``duration``); once the
+    fingers have stopped after ``closed`` steps, the steps after the closing move back by the
+    closing time left unused, so the pictures still reach the end of the trial.
+    """
+    if not frames:
+        return set()
+    dt = protocol.time_step
+    total = int(round((protocol.close_time + protocol.duration) / dt))
+    steps = set(np.linspace(0, total, frames).round().astype(int).tolist())
+    return steps if closed is None else {k - (int(round(protocol.close_time / dt)) - closed) for k in steps}

@@ -33,7 +33,7 @@ from scipy.spatial.transform import Rotation
 
 from kinematics import FINGERS
 from simulators.dynamic.body import convex_decomposition, mass_properties
-from simulators.dynamic.outcome import DynamicOutcome, moved, pose_matrix, unsimulated
+from simulators.dynamic.outcome import DynamicOutcome, moved, picture_steps, pose_matrix, unsimulated
 from simulators.dynamic.world import (GRAVITY, ObjectBody, World, build_world, contact_force, enforce_limits,
                                       flexion_speeds, lowest_point)
 from simulators.dynamic.lift_and_shake import LiftAndShake
@@ -201,8 +201,7 @@ class DynamicGraspValidator:
         if result.collided_at_approach:
             return unsimulated(result)
         cid = self.client
-        total = int(round((protocol.close_time + protocol.duration) / dt))
-        shots = set(np.linspace(0, total, frames).round().astype(int).tolist()) if frames else set()
+        shots = picture_steps(protocol, frames)
 
         def shoot(k: int, phase: str) -> None:
             if k in shots:
@@ -214,8 +213,7 @@ class DynamicGraspValidator:
             origin, orientation = p.getBasePositionAndOrientation(hand, physicsClientId=cid)
             origin = np.asarray(origin)
             closed = self._close_fingers(world, shoot)
-            if frames:  # the pictures are spread over the longest trial: skip the closing time left
-                shots = {k - (int(round(protocol.close_time / dt)) - closed) for k in shots}
+            shots = picture_steps(protocol, frames, closed)
             reference = self._relative(hand, body)
             steps, rested = int(round(protocol.duration / dt)), int(round(protocol.rest_time / dt))
             settle, slip, angle, k = math.nan, 0.0, 0.0, 0

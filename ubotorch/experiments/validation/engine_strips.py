@@ -90,10 +90,10 @@ def disagreement_strips(calibration: os.PathLike, count: int = 6, size: int = 24
         simulator = simulators[name]
         result = simulator.grasp(np.asarray(record["params"], dtype=np.float64))
         frames, titles, entry = [], [], {"object": name, "index": record["index"], "params": record["params"]}
+        camera = lift_and_shake_camera(result, simulator, protocol)  # one camera: the same view in both engines
         for engine in ENGINES:
             validator = make_validator(engine, simulator, protocol)
             try:
-                camera = lift_and_shake_camera(result, simulator, protocol)
                 outcome = validator.simulate(result, frames=8, camera=camera, size=size)
                 frames += validator.frames
                 titles.append(_row_title(engine, outcome, protocol.threshold))

@@ -67,3 +67,24 @@ def test_the_dimension_scaled_prior():
         LoopConfig(lengthscale_prior="gamma")
     with pytest.raises(ValueError, match="incumbent must be"):
         LoopConfig(incumbent="grid")
+
+
+def test_the_noise_floor_follows_the_input_noise_and_resumes(tmp_path):
+    box = torch.tensor([[0.0, 0.0], [1.0, 1.0]], dtype=torch.float64)
+    optimizer = BayesianOptimizer(box, acquisition="uei", hyperparameters="map", n_init=6, seed=3, num_restarts=3,
+                                  raw_samples=64, input_noise_std=(0.05, 0.1), lengthscale_floor="noise",
+                                  log_path=tmp_path / "log.jsonl")
+    optimizer.run(bowl, 1, progress=False)
+    assert optimizer.model.lengthscale_floor == pytest.approx((0.05, 0.1))
+    assert (optimizer.model.kernel.lengthscale[0] >= torch.tensor([0.05, 0.1]) * (1 - 1e-9)).all()
+    resumed = BayesianOptimizer.resume(tmp_path / "log.jsonl")
+    resumed.run(bowl, 1, progress=False)
+    assert resumed.model.lengthscale_floor == pytest.approx((0.05, 0.1))
+    covariance = torch.tensor([[0.0004, 0.0001], [0.0001, 0.0009]], dtype=torch.float64)
+    matrix = BayesianOptimizer(box, lengthscale_floor="noise", input_covariance=covariance)
+    assert matrix._noise_floor(covariance) == pytest.approx([0.02, 0.03])
+    assert BayesianOptimizer(box)._noise_floor(None) is None  # "none", the default
+    with pytest.raises(ValueError, match="lengthscale_floor='noise' needs"):
+        BayesianOptimizer(box, lengthscale_floor="noise", input_covariance=lambda x: covariance)
+    with pytest.raises(ValueError, match="lengthscale_floor must be one of"):
+        LoopConfig(lengthscale_floor="data")

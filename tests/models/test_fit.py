@@ -99,3 +99,30 @@ def test_analytic_evidence_gradient_matches_autograd(kernel, signal_variance):
     (reference,) = torch.autograd.grad(gp.log_posterior_of(tracked).sum(), tracked)
     assert value == pytest.approx(float(gp.log_posterior_of(theta.unsqueeze(0))), rel=1e-10)
     torch.testing.assert_close(torch.from_numpy(gradient), reference[0], rtol=1e-8, atol=1e-8)
+
+
+def test_lengthscale_floor_binds_per_axis_in_the_fit_and_the_sampler():
+    # White noise drives every lengthscale to the bottom of the box; a floor per axis holds
+    # the fit and every sample at or above it.
+    from ubotorch.models import sample_hyperparameters
+
+    X = torch.rand(25, 2, generator=torch.Generator().manual_seed(1), dtype=DT)
+    Y = torch.randn(25, generator=torch.Generator().manual_seed(2), dtype=DT)
+    free = fit_map(GP(X, Y, lengthscale_prior=None), seed=0).kernel.lengthscale[0].detach()
+    assert float(free.min()) < 0.05  # without a floor the fit goes below it
+    floor = torch.tensor([0.05, 0.2], dtype=DT)
+    held = GP(X, Y, lengthscale_prior=None, lengthscale_floor=floor.tolist())
+    assert held.log_lengthscale_bounds[0] == pytest.approx(floor.log().tolist())
+    fitted = fit_map(held, seed=0).kernel.lengthscale[0].detach()
+    assert (fitted >= floor * (1 - 1e-9)).all()
+    samples = sample_hyperparameters(GP(X, Y, lengthscale_floor=floor.tolist()), num_samples=5, burn_in=5, seed=0)
+    assert (samples >= floor * (1 - 1e-9)).all()
+
+
+def test_lengthscale_floor_is_checked():
+    X, Y = _gp_draw(10, [0.2, 0.3], seed=6)
+    assert GP(X, Y, lengthscale_floor=0.1).lengthscale_floor == (0.1, 0.1)
+    assert GP(X, Y).log_lengthscale_bounds == ([LOG_LENGTHSCALE_BOUNDS[0]] * 2, [LOG_LENGTHSCALE_BOUNDS[1]] * 2)
+    for bad in ([0.1], [0.1, float("nan")], -0.1, 500.0):
+        with pytest.raises(ValueError, match="lengthscale_floor must be"):
+            GP(X, Y, lengthscale_floor=bad)

@@ -90,6 +90,7 @@ class BayesianOptimizer(Loop):
         self.incumbent_transform = (self.transform if incumbent_rule is None
                                     else self._rule(incumbent_rule, box, input_covariance))
         self.input_covariance = input_covariance
+        self._lengthscale_floor = self._noise_floor(input_covariance)
         self.model: Optional[GP] = None
         self._continuous: Optional[tuple] = None  # (data size, fit count, unit point) of "continuous"
         self._fits = 0
@@ -271,7 +272,20 @@ class BayesianOptimizer(Loop):
         config = self.config
         return GP(X, Y, noise=config.noise, kernel=_KERNELS[config.kernel](self.dim),
                   signal_variance=config.signal_variance, prior_mean=config.prior_mean,
-                  lengthscale_prior=config.lengthscale_prior_params(self.dim))
+                  lengthscale_prior=config.lengthscale_prior_params(self.dim),
+                  lengthscale_floor=self._lengthscale_floor)
+
+    def _noise_floor(self, input_covariance) -> Optional[List[float]]:
+        """The GP's ``lengthscale_floor`` (unit cube, one per axis) for ``config.lengthscale_floor``."""
+        if self.config.lengthscale_floor == "none":
+            return None
+        if input_covariance is None:
+            std = self.config.input_noise_std
+            return list(std) if isinstance(std, tuple) else [std] * self.dim
+        if isinstance(input_covariance, Tensor):
+            return input_covariance.double().diagonal().clamp(min=0.0).sqrt().tolist()
+        raise ValueError("lengthscale_floor='noise' needs input_noise_std or an input_covariance matrix: "
+                         "a covariance that depends on x has no single std per axis")
 
     def _current_model(self) -> GP:
         if self.model is None or self.model.train_X.shape[0] != len(self._X):

@@ -15,12 +15,14 @@ from torch import nn
 
 from ..boundary import BOUNDARIES
 
-__all__ = ["KERNELS", "LENGTHSCALE_PRIORS", "LoopConfig", "PRESETS"]
+__all__ = ["KERNELS", "LENGTHSCALE_FLOORS", "LENGTHSCALE_PRIORS", "LoopConfig", "PRESETS"]
 
 #: Kernel names the loop accepts (built by ``ubotorch.models``).
 KERNELS = ("matern52", "rbf")
 #: Lengthscale priors the loop accepts (``LoopConfig.lengthscale_prior``).
 LENGTHSCALE_PRIORS = ("normal", "dim-scaled")
+#: Lengthscale floors the loop accepts (``LoopConfig.lengthscale_floor``).
+LENGTHSCALE_FLOORS = ("none", "noise")
 
 AcquisitionLike = Union[str, Callable[..., nn.Module]]
 
@@ -111,6 +113,11 @@ class LoopConfig:
         lengthscale_prior: "normal" (Normal(``lengthscale_prior_loc``, 10) on each
             log-lengthscale) or "dim-scaled" (Hvarfner et al. 2024, BoTorch's default since
             0.12: Normal(sqrt(2) + log(d) / 2, sqrt(3)), longer lengthscales as d grows).
+        lengthscale_floor: "none" (lengthscales from 1e-3) or "noise" (no lengthscale shorter
+            than the input noise's std on its axis, ``input_noise_std`` or the square root of
+            ``input_covariance``'s diagonal): the robust objective averages away anything
+            narrower, and a fit that reaches below it (in 4-D and up, two axes at 1e-3 and two
+            at 1e2 were seen) turns the unscented outcome into noise.
 
     The switches after ``raw_samples`` exist for the ablations of FAITHFULNESS.md; their
     defaults are the settings of the committed reproductions, which run the presets (rule "ut").
@@ -142,6 +149,7 @@ class LoopConfig:
     incumbent_rule: Optional[str] = None
     boundary: str = "extend"
     lengthscale_prior: str = "normal"
+    lengthscale_floor: str = "none"
 
     def __post_init__(self) -> None:
         problems = [f"{name} must be {expected}, got {getattr(self, name)!r}"
@@ -199,6 +207,7 @@ class LoopConfig:
              "None, 'auto', 'ut', 'cubature', 'gh-N', 'qmc-N' or 'mc-N'"),
             ("boundary", lambda v: v in BOUNDARIES, f"one of {list(BOUNDARIES)}"),
             ("lengthscale_prior", lambda v: v in LENGTHSCALE_PRIORS, f"one of {list(LENGTHSCALE_PRIORS)}"),
+            ("lengthscale_floor", lambda v: v in LENGTHSCALE_FLOORS, f"one of {list(LENGTHSCALE_FLOORS)}"),
         )
 
     def replace(self, **changes: Any) -> "LoopConfig":

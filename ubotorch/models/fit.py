@@ -9,7 +9,7 @@ import numpy as np
 import torch
 from scipy.optimize import minimize
 
-from .gp import GP, LOG_LENGTHSCALE_BOUNDS
+from .gp import GP
 
 __all__ = ["fit_map"]
 
@@ -21,13 +21,14 @@ _RESTART_BOX = (math.log(1e-2), math.log(1e1))
 def fit_map(gp: GP, num_restarts: int = 3, max_iter: int = 100, seed: Optional[int] = None) -> GP:
     """Set gp's lengthscales to the MAP estimate: argmax_θ log p(y | θ) + log p(θ).
 
-    θ are log-lengthscales in the box ``LOG_LENGTHSCALE_BOUNDS`` (lengthscales in [1e-3, 1e2]),
+    θ are log-lengthscales in the box ``gp.log_lengthscale_bounds`` (lengthscales in [1e-3, 1e2],
+    or from the GP's ``lengthscale_floor`` up),
     found by SciPy's L-BFGS-B with the closed-form gradient of
     :meth:`GP.log_posterior_with_gradient` (float64, no autograd: about a tenth of the cost of a
     torch L-BFGS with autograd at n = 100). The first start is the current sample with the highest
     log posterior (warm start from the previous fit, which is already near the optimum when one
     point was added); the other ``num_restarts − 1`` are uniform in log space over lengthscales
-    [1e-2, 1e1]. The best of all end points and starts is kept, so the log posterior never
+    [1e-2, 1e1] (from the floor, where that is higher). The best of all end points and starts is kept, so the log posterior never
     decreases. Afterwards m = 1.
 
     Args:
@@ -43,13 +44,15 @@ def fit_map(gp: GP, num_restarts: int = 3, max_iter: int = 100, seed: Optional[i
         raise ValueError(f"num_restarts must be a positive integer, got {num_restarts!r}")
     if int(max_iter) != max_iter or max_iter < 1:
         raise ValueError(f"max_iter must be a positive integer, got {max_iter!r}")
-    lo, hi = LOG_LENGTHSCALE_BOUNDS
+    lower, upper = gp.log_lengthscale_bounds
+    lo, hi = torch.tensor(lower, dtype=torch.float64), torch.tensor(upper, dtype=torch.float64)
     generator = None if seed is None else torch.Generator().manual_seed(int(seed))
 
     with torch.no_grad():
         current = gp.kernel.raw_lengthscale.detach().to(torch.float64).clamp(lo, hi)
         warm = current[torch.nan_to_num(gp.log_posterior_of(current), nan=-math.inf).argmax()]
-        r_lo, r_hi = _RESTART_BOX
+        r_lo = lo.clamp(min=_RESTART_BOX[0], max=_RESTART_BOX[1])
+        r_hi = _RESTART_BOX[1]
         random = r_lo + (r_hi - r_lo) * torch.rand(
             int(num_restarts) - 1, gp.dim, generator=generator, dtype=torch.float64
         )
@@ -63,7 +66,7 @@ def fit_map(gp: GP, num_restarts: int = 3, max_iter: int = 100, seed: Optional[i
             return 1e300, np.zeros_like(theta)
         return -value, -gradient
 
-    box = [(lo, hi)] * gp.dim
+    box = list(zip(lower, upper))
     ends = [minimize(negative, start, jac=True, method="L-BFGS-B", bounds=box,
                      options={"maxiter": int(max_iter)}).x for start in starts]
 

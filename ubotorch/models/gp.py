@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from types import SimpleNamespace
-from typing import Optional, Tuple
+from typing import List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 import torch
@@ -40,6 +40,17 @@ def _check_finite(name: str, value: Tensor) -> None:
     if bool(bad.any()):
         idx = tuple(int(i) for i in bad.nonzero()[0])
         raise ValueError(f"{name}[{', '.join(map(str, idx))}] is {float(value[idx])}")
+
+
+def _checked_floor(floor, d: int) -> Optional[Tuple[float, ...]]:
+    """``lengthscale_floor`` as d floats in [0, 1e2) (None stays None)."""
+    if floor is None:
+        return None
+    values = [floor] * d if isinstance(floor, (int, float)) else list(torch.as_tensor(floor).reshape(-1).tolist())
+    hi = math.exp(LOG_LENGTHSCALE_BOUNDS[1])
+    if len(values) != d or not all(isinstance(v, (int, float)) and math.isfinite(v) and 0 <= v < hi for v in values):
+        raise ValueError(f"lengthscale_floor must be None or {d} finite floats in [0, {hi:g}), got {floor!r}")
+    return tuple(float(v) for v in values)
 
 
 def _validate_train_data(train_X: Tensor, train_Y: Tensor) -> Tuple[Tensor, Tensor]:
@@ -86,6 +97,10 @@ class GP(GPEvidence, nn.Module):
             std(Y)^2, so the prior spread no longer follows where the samples happen to lie.
         prior_mean: "empirical" (the prior mean is mean(Y): y is centred) or "zero" (the
             authors' constant mean fixed at 0: y = Y / std(Y), not centred).
+        lengthscale_floor: None, or the shortest lengthscale the fits may reach, one float or
+            one per dimension (above ``LOG_LENGTHSCALE_BOUNDS``' 1e-3 to count): a robust
+            objective averages away structure shorter than its input noise, so its std is
+            the natural floor (``LoopConfig.lengthscale_floor``).
     """
 
     def __init__(
@@ -98,6 +113,7 @@ class GP(GPEvidence, nn.Module):
         lengthscale_prior: Optional[Tuple[float, float]] = (0.0, 10.0),
         signal_variance: Optional[float] = None,
         prior_mean: str = "empirical",
+        lengthscale_floor: Union[float, Sequence[float], None] = None,
     ):
         super().__init__()
         if prior_mean not in ("empirical", "zero"):
@@ -121,6 +137,7 @@ class GP(GPEvidence, nn.Module):
             if not (math.isfinite(loc) and math.isfinite(scale) and scale > 0):
                 raise ValueError(f"lengthscale_prior must be (loc, scale > 0), got {lengthscale_prior!r}")
             lengthscale_prior = (loc, scale)
+        self.lengthscale_floor = _checked_floor(lengthscale_floor, d)
         self.kernel = kernel.to(dtype=train_X.dtype, device=train_X.device)
         self.noise = float(noise)
         self._outputscale = float(outputscale)
@@ -136,6 +153,14 @@ class GP(GPEvidence, nn.Module):
     def dim(self) -> int:
         """Input dimension d."""
         return self.train_X.shape[-1]
+
+    @property
+    def log_lengthscale_bounds(self) -> Tuple[List[float], List[float]]:
+        """(lower, upper) log-lengthscales per dimension (two lists of d) that fits and samplers keep
+        to: ``LOG_LENGTHSCALE_BOUNDS``, the lower one raised to ``log(lengthscale_floor)``."""
+        lo, hi = LOG_LENGTHSCALE_BOUNDS
+        floor = self.lengthscale_floor or (0.0,) * self.dim
+        return [max(lo, math.log(v)) if v > 0 else lo for v in floor], [hi] * self.dim
 
     @property
     def outputscale(self) -> float:

@@ -16,7 +16,17 @@ from typing import Callable, List, Optional, Sequence, Tuple, Union
 import torch
 from torch import Tensor
 
-from .gp import GP, LOG_LENGTHSCALE_BOUNDS
+from .gp import GP
+
+#: A bound of the sampled box: one float for every axis, or one per axis.
+Bound = Union[float, Sequence[float]]
+
+
+def _per_axis(bound: Bound, d: int) -> List[float]:
+    values = [float(bound)] * d if isinstance(bound, (int, float)) else [float(v) for v in bound]
+    if len(values) != d:
+        raise ValueError(f"bounds must hold a float or {d} values per side, got {bound!r}")
+    return values
 
 __all__ = ["slice_sample", "sample_hyperparameters"]
 
@@ -46,7 +56,7 @@ def slice_sample(
     generator: Optional[torch.Generator] = None,
     max_steps_out: int = 10,
     thin: int = 1,
-    bounds: Optional[Tuple[float, float]] = None,
+    bounds: Optional[Tuple[Bound, Bound]] = None,
     tune: bool = True,
 ) -> Tensor:
     """Draw a Markov chain from exp(log_prob) by coordinate-wise slice sampling.
@@ -65,8 +75,8 @@ def slice_sample(
         generator: torch generator for reproducibility (None: the global one).
         max_steps_out: limit on stepping-out steps per update (>= 1).
         thin: sweeps per returned sample after burn-in.
-        bounds: optional (lower, upper) box: points outside get -inf without a
-            call to log_prob.
+        bounds: optional (lower, upper) box, each a float or one per dimension: points
+            outside get -inf without a call to log_prob.
         tune: adapt each width during burn-in to three times the mean absolute move
             (floored at 1e-3 · step_size), then keep it fixed.
 
@@ -91,7 +101,7 @@ def _slice_sample(
     generator: Optional[torch.Generator],
     max_steps_out: int,
     thin: int,
-    bounds: Optional[Tuple[float, float]],
+    bounds: Optional[Tuple[Bound, Bound]],
     tune: bool,
 ) -> Tensor:
     """:func:`slice_sample` with the log density on rows of Python floats (`k` lists of d -> `k` floats).
@@ -110,7 +120,8 @@ def _slice_sample(
     if len(widths) != d or not all(math.isfinite(w) and w > 0 for w in widths):
         raise ValueError(f"step_size must be positive, a float or {d} values, got {step_size!r}")
     min_width = [1e-3 * w for w in widths]
-    lower, upper = (-math.inf, math.inf) if bounds is None else (float(bounds[0]), float(bounds[1]))
+    lower, upper = ([-math.inf] * d, [math.inf] * d) if bounds is None else (_per_axis(bounds[0], d),
+                                                                           _per_axis(bounds[1], d))
 
     x = x0.detach().clone()
     point = x.tolist()
@@ -118,12 +129,13 @@ def _slice_sample(
 
     def evaluate(i: int, values: List[float]) -> List[float]:
         """log_prob at copies of the current point with coordinate i set to each value."""
-        inside = [v for v in values if lower <= v <= upper]
+        low, high = lower[i], upper[i]
+        inside = [v for v in values if low <= v <= high]
         if inside:
             out = iter(log_prob_rows([point[:i] + [v] + point[i + 1:] for v in inside]))
-        return [next(out) if lower <= v <= upper else -math.inf for v in values]
+        return [next(out) if low <= v <= high else -math.inf for v in values]
 
-    if not all(lower <= v <= upper for v in point):
+    if not all(low <= v <= high for low, v, high in zip(lower, point, upper)):
         raise ValueError(f"x0 = {point} lies outside bounds {bounds}")
     logp = float(log_prob_rows([list(point)])[0])
     if not math.isfinite(logp):
@@ -200,7 +212,8 @@ def sample_hyperparameters(
     """Slice-sample the log-lengthscale posterior and store the samples in gp.
 
     Target: log p(y | θ) + log p(θ) (``gp.log_posterior_of``) in float64, -inf
-    outside ``LOG_LENGTHSCALE_BOUNDS``. The chain starts from gp's last current
+    outside ``gp.log_lengthscale_bounds`` (``LOG_LENGTHSCALE_BOUNDS``, raised per axis by the GP's
+    ``lengthscale_floor``). The chain starts from gp's last current
     lengthscale sample (clamped into the box), so calling this again after new data
     continues the chain, as in the authors' code; nothing else is kept between calls.
 
@@ -214,10 +227,10 @@ def sample_hyperparameters(
     Returns:
         `num_samples x d` lengthscale samples (not logs), in gp's dtype.
     """
-    lo, hi = LOG_LENGTHSCALE_BOUNDS
+    lo, hi = gp.log_lengthscale_bounds
     generator = None if seed is None else torch.Generator().manual_seed(int(seed))
     with torch.no_grad():
-        x0 = gp.kernel.raw_lengthscale[-1].detach().to(torch.float64).clamp(lo, hi)
+        x0 = gp.kernel.raw_lengthscale[-1].detach().to(torch.float64).clamp(torch.tensor(lo), torch.tensor(hi))
         # The GP's NumPy/LAPACK density on lists (same values as gp.log_posterior_of, no tensors).
         log_theta = _slice_sample(gp.log_posterior_rows(), x0, num_samples, burn_in, 1.0, generator, 10, thin,
                                   (lo, hi), True)

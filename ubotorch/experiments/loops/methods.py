@@ -57,6 +57,15 @@ def _ubotorch_methods() -> Dict[str, Method]:
         "ubo-auto-cont-ds": ("UBO, the library's rule, continuous answer, dimension-scaled prior",
                              PRESETS["ubo"].replace(rule="auto", incumbent="continuous",
                                                     lengthscale_prior="dim-scaled")),
+        "ubo-auto-floor": ("UBO, the library's rule, lengthscales no shorter than the noise",
+                           PRESETS["ubo"].replace(rule="auto", lengthscale_floor="noise")),
+        "ubo-auto-cont-floor": ("UBO, the library's rule, continuous answer, lengthscales no shorter than the noise",
+                                PRESETS["ubo"].replace(rule="auto", incumbent="continuous",
+                                                       lengthscale_floor="noise")),
+        "ubo-auto-cont-ds-floor": ("UBO, the library's rule, continuous answer, dimension-scaled prior, "
+                                   "lengthscales no shorter than the noise",
+                                   PRESETS["ubo"].replace(rule="auto", incumbent="continuous",
+                                                          lengthscale_prior="dim-scaled", lengthscale_floor="noise")),
     }
     table = {}
     for name, (label, preset) in rules.items():

@@ -121,6 +121,22 @@ def test_reproduce_report_writes_the_study_report(results, tmp_path, capsys):
     assert "Overview: the final answer's regret" in capsys.readouterr().out
 
 
+def test_a_study_of_boundary_problems_is_compared_with_plain_bo(results, tmp_path):
+    # Every problem of the folder names its boundary model ("<name>~extend"): plain BO is the
+    # reference of the paired tests and of the pooled counts.
+    from ubotorch.experiments.reporting.robust_report import make_report
+
+    out = tmp_path / "extend"
+    shutil.copytree(results / "runs", out / "runs")
+    experiment = json.loads((results / "experiment.json").read_text())
+    experiment["problems"] = {f"{name}~extend": label for name, label in experiment["problems"].items()}
+    (out / "experiment.json").write_text(json.dumps(experiment))
+    summary = make_report(out)
+    assert {data["reference"] for data in summary["problems"].values()} == {"bo-map"}
+    assert summary["pooled"]["all"]["reference"] == "bo-map"
+    assert "| against bo-map |" in (out / "table.md").read_text()
+
+
 def test_same_initial_designs_and_regret_every_iteration(results):
     protocol = ROBUST_SMOKE["branin"]
     n_init = protocol.loop["n_init"]

@@ -31,10 +31,14 @@ from .report import without_nan, confidence_interval, paired_tests
 from .report_files import guard_summary, write_figure, write_json, write_text
 from ubotorch.experiments.framework.runs import finished_runs, read_experiment
 
-__all__ = ["HEAD_TO_HEAD", "REFERENCES", "make_report", "read_curves", "summarize"]
+__all__ = ["EXTEND_HEAD_TO_HEAD", "EXTEND_REFERENCES", "HEAD_TO_HEAD", "REFERENCES", "make_report", "read_curves",
+           "summarize"]
 
 #: The reference of the paired tests: the first of these that ran on the problem.
 REFERENCES = ("ubo-mcmc", "ubo-map", "ubo")
+#: The reference of a study whose problems all carry a boundary model (``<name>~extend``): plain
+#: BO, the method a robust one must not lose to.
+EXTEND_REFERENCES = ("bo-map", "bo-mcmc", "bo")
 _FIGURES = ("mean", "worst", "std", "regret")
 _HIGHER = {"mean": True, "worst": True, "std": False, "regret": False}
 #: The pooled comparison's groups of problems, by input dimension: the paper's kappa = 3 - d gives
@@ -42,7 +46,8 @@ _HIGHER = {"mean": True, "worst": True, "std": False, "regret": False}
 _GROUPS = {"all": lambda d: True, "d <= 3": lambda d: d <= 3, "d >= 4": lambda d: d >= 4}
 #: The overview's columns: each of ubotorch's methods with sampled hyperparameters where it ran
 #: (else MAP), and BoTorch's.
-_OVERVIEW = ("bo", "ubo", "ubo-sc", "ubo-gh", "ubo-qmc", "ubo-incqmc")
+_OVERVIEW = ("bo", "ubo", "ubo-sc", "ubo-gh", "ubo-qmc", "ubo-incqmc", "ubo-auto", "ubo-auto-floor", "ubo-auto-cont",
+             "ubo-auto-cont-floor", "ubo-auto-cont-ds", "ubo-auto-cont-ds-floor")
 _OVERVIEW_BOTORCH = ("botorch-exp-32", "botorch-var-32", "botorch-exp-2d1", "botorch-var-2d1", "botorch-exp-2d1-mcmc",
                      "botorch-var-2d1-mcmc", "botorch-exp-32-mcmc", "botorch-var-32-mcmc")
 #: The head-to-head comparisons besides the reference's (``(method, against)``), the ones the
@@ -53,6 +58,12 @@ HEAD_TO_HEAD = (("ubo-sc-mcmc", "ubo-qmc-mcmc"), ("ubo-sc-map", "ubo-qmc-map"), 
                 ("botorch-exp-2d1-mcmc", "botorch-exp-2d1"), ("botorch-var-2d1-mcmc", "botorch-var-2d1"),
                 ("botorch-var-2d1-mcmc", "botorch-exp-2d1-mcmc"), ("botorch-exp-32-mcmc", "botorch-exp-32"),
                 ("botorch-var-32-mcmc", "botorch-var-32"))
+#: The extend study's pairs: what the lengthscale floor changes, and the floor's arms against BoTorch.
+EXTEND_HEAD_TO_HEAD = (("ubo-auto-floor-map", "ubo-auto-map"), ("ubo-auto-cont-floor-map", "ubo-auto-cont-map"),
+                       ("ubo-auto-cont-ds-floor-map", "ubo-auto-cont-ds-map"),
+                       ("ubo-auto-cont-ds-floor-map", "ubo-auto-cont-floor-map"),
+                       ("ubo-auto-cont-floor-map", "botorch-exp-32"), ("ubo-auto-cont-ds-floor-map", "botorch-exp-32"),
+                       ("ubo-auto-cont-floor-map", "botorch-exp-2d1"), ("ubo-auto-cont-ds-floor-map", "botorch-exp-2d1"))
 
 
 def read_curves(out_dir: Union[str, Path]) -> Dict[str, Dict[str, Dict[int, Dict[str, np.ndarray]]]]:
@@ -89,7 +100,8 @@ def _seconds_per_iteration(entry: Dict[str, np.ndarray]) -> float:
     return float((seconds[-1] - seconds[0]) / (iterations[-1] - iterations[0]))
 
 
-def summarize(out_dir: Union[str, Path], head_to_head: Sequence[Tuple[str, str]] = HEAD_TO_HEAD) -> Dict[str, Any]:
+def summarize(out_dir: Union[str, Path], head_to_head: Sequence[Tuple[str, str]] = HEAD_TO_HEAD,
+              references: Sequence[str] = REFERENCES) -> Dict[str, Any]:
     """The report's numbers: ``{"problems": {problem: {...}}, "ranking": {method: {...}}, "pooled":
     {group: {...}}, "head_to_head": {group: {"method vs against": counts}}}``.
 
@@ -97,6 +109,7 @@ def summarize(out_dir: Union[str, Path], head_to_head: Sequence[Tuple[str, str]]
         out_dir: the study's folder (``DIR/runs`` holds the runs).
         head_to_head: ``(method, against)`` pairs counted like the pooled comparison; pairs that
             share no (problem, run) are left out.
+        references: the paired tests' reference, the first of these that ran.
     """
     curves = read_curves(out_dir)
     known = read_experiment(out_dir).get("problems", {})
@@ -108,7 +121,7 @@ def summarize(out_dir: Union[str, Path], head_to_head: Sequence[Tuple[str, str]]
         if not common:
             continue
         last = max(common)
-        reference = next((m for m in REFERENCES if m in methods), next(iter(methods)))
+        reference = next((m for m in references if m in methods), next(iter(methods)))
         has_regret = all(np.isfinite(_at(e, "regret", last)) for runs in methods.values() for e in runs.values())
         tested = "regret" if has_regret else "mean"
         entries = {}
@@ -132,7 +145,7 @@ def summarize(out_dir: Union[str, Path], head_to_head: Sequence[Tuple[str, str]]
     grouped = {group: {p: (d["tested"], finals[p]) for p, d in problems.items() if keep(d["dim"])}
                for group, keep in _GROUPS.items()}
     return {"problems": problems, "ranking": _ranking(problems),
-            "pooled": {group: _pooled(values) for group, values in grouped.items()},
+            "pooled": {group: _pooled(values, references) for group, values in grouped.items()},
             "head_to_head": {group: _head_to_head(values, head_to_head) for group, values in grouped.items()}}
 
 
@@ -158,10 +171,10 @@ def _wins(problems: Dict[str, Tuple[str, Dict[str, Dict[int, float]]]], method: 
     return entry
 
 
-def _pooled(problems: Dict[str, Tuple[str, Dict[str, Dict[int, float]]]]) -> Dict[str, Any]:
-    """Each method against the reference (the first of :data:`REFERENCES` run everywhere), by
+def _pooled(problems: Dict[str, Tuple[str, Dict[str, Dict[int, float]]]], references: Sequence[str]) -> Dict[str, Any]:
+    """Each method against the reference (the first of ``references`` run everywhere), by
     :func:`_wins`: ``{"reference", "methods": {method: counts}}``, best net wins first."""
-    everywhere = [m for m in REFERENCES if all(m in values for _, values in problems.values())]
+    everywhere = [m for m in references if all(m in values for _, values in problems.values())]
     if not problems or not everywhere:
         return {"reference": None, "methods": {}}
     reference = everywhere[0]
@@ -328,9 +341,16 @@ def plot_problem(methods: Dict[str, Dict[int, Dict[str, np.ndarray]]], label: st
 
 
 def make_report(out_dir: Union[str, Path]) -> Dict[str, Any]:
-    """Write ``table.md``, ``summary.json`` and one figure per problem; returns the summary."""
+    """Write ``table.md``, ``summary.json`` and one figure per problem; returns the summary.
+
+    A study whose problems all carry a boundary model is compared with plain BO
+    (:data:`EXTEND_REFERENCES`, :data:`EXTEND_HEAD_TO_HEAD`); any other with the paper's UBO."""
     out = Path(out_dir)
-    summary = summarize(out)
+    problems = read_experiment(out).get("problems", {})
+    if problems and all("~" in name for name in problems):  # every problem names its boundary model
+        summary = summarize(out, EXTEND_HEAD_TO_HEAD, EXTEND_REFERENCES)
+    else:
+        summary = summarize(out)
     guard_summary(out, summary)
     write_table(summary, out / "table.md")
     curves = read_curves(out)

@@ -20,7 +20,7 @@ from pathlib import Path
 import torch
 
 from ubotorch.experiments.studies import robust
-from ubotorch.loop.records import write_atomically
+from ubotorch.loop.records import JsonLines, write_atomically
 
 
 def rescore(runs_dir: Path, methods, boundary: str) -> dict:
@@ -32,8 +32,11 @@ def rescore(runs_dir: Path, methods, boundary: str) -> dict:
         bounds = torch.as_tensor(cls.bounds, dtype=torch.float64)
         for method in methods:
             rows = []
-            for path in sorted(runs_dir.glob(f"{name}-{method}-[0-9][0-9][0-9].jsonl")):
-                records = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+            # Plain or compacted (``<run>.jsonl.xz``, ``ubotorch reproduce compress``): JsonLines reads either.
+            paths = sorted({Path(str(p).removesuffix(".xz"))
+                            for p in runs_dir.glob(f"{name}-{method}-[0-9][0-9][0-9].jsonl*")})
+            for path in paths:
+                records = [r for r in JsonLines(path).read_raw() if isinstance(r, dict)]
                 done = [r for r in records if r.get("type") == "done"]
                 last = [r for r in records if r.get("type") == "robustness"]
                 if not done or not last:

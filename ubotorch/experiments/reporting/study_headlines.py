@@ -85,6 +85,12 @@ def _ablations(folder: Path) -> Optional[str]:
 
 
 def _robust_extend(folder: Path) -> Optional[str]:
+    summary = read_json(folder, "summary.json")
+    if summary is not None:
+        pooled = summary["pooled"]["d >= 4"]
+        rows = sorted(pooled["methods"].items(), key=lambda kv: kv[1]["losses"] - kv[1]["wins"])[:3]
+        return (f"at d >= 4, wins–losses against plain BO ({pooled['reference']}), pooled over problems and runs: "
+                + "; ".join(f"{m} {e['wins']}–{e['losses']} (p = {format_p(e['p_sign'])})" for m, e in rows))
     pilot = read_json(folder, "pilot.json")
     if pilot is None:
         return None

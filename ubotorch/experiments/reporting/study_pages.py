@@ -241,13 +241,15 @@ PAGES: Dict[str, StudyPage] = {
     "robust_extend": StudyPage(
         "Robust BO where the noise lands",
         "The robust study's problems under the boundary model \"extend\" (the objective evaluated where the noise "
-        "lands, beyond the box): a pilot of the options for d >= 4, the committed plain-BO answers re-scored, and "
-        "the plan of the full re-run in `PLAN.md`.",
+        "lands, beyond the box), every method against plain BO from the same initial designs (what has run and what "
+        "has not: `PLAN.md`); before it, a pilot of the options for d >= 4 and the committed plain-BO answers "
+        "re-scored.",
         ("python benchmarks/boundary_pilot.py --out results/robust_extend/pilot.json --problems peak4 hartmann6 "
          "--seeds 0 1 2 3 4 5 6 7",
          "python benchmarks/rescore_extend.py --out results/robust_extend/bo_rescored.json",
-         "ubotorch reproduce robust --suite extend --runs 10 --workers 2 --out results/robust_extend"),
-        (_boundary_pilot,)),
+         "ubotorch reproduce robust --suite extend --runs 10 --workers 2 --out results/robust_extend",
+         "ubotorch reproduce report results/robust_extend"),
+        (_robust, _boundary_pilot, _embedded("table.md", "Tables"))),
     "lift_and_shake": StudyPage(
         "Does the grasp hold? The lift-and-shake check and its referee",
         "The object rests on a table, torque-limited fingers close until they stop, the hand lifts and shakes it "

@@ -120,11 +120,13 @@ def quality_map_table(stats: dict) -> List[str]:
 
 
 def robust_reading(summary: dict) -> List[str]:
-    """The robust study's pooled counts against the paper's UBO, best net wins first."""
+    """The robust study's pooled counts against its reference (the paper's UBO, or plain BO), best net
+    wins first."""
     pooled = summary["pooled"]
     reference = pooled["all"]["reference"]
+    name = "plain BO" if reference.startswith("bo") else "the paper's UBO"
     rows = sorted(pooled["all"]["methods"].items(), key=lambda kv: kv[1]["losses"] - kv[1]["wins"])
-    lines = [f"Against the paper's UBO (`{reference}`) on the same initial designs, pooled over every "
+    lines = [f"Against {name} (`{reference}`) on the same initial designs, pooled over every "
              "(problem, run) pair (wins: a lower regret; two-sided sign test, not corrected for the many "
              "comparisons):", "",
              "| method | all: wins–losses (ties), p | d <= 3 | d >= 4 |", "|---|---|---|---|"]

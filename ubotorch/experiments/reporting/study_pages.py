@@ -135,6 +135,21 @@ def _boundary_pilot(folder: Path) -> List[str]:
     return lines
 
 
+def _refit_floor(folder: Path) -> List[str]:
+    refit = tables.read_json(folder, "refit_floor.json")
+    if refit is None:
+        return []
+    from ubotorch.experiments.studies.robust import FUNCTIONS
+
+    noise = {name: FUNCTIONS[name][2] for name in refit["problems"]}
+    return ["## What the lengthscale floor changes", "",
+            "Each finished run of the arms without the floor, resumed from its log and its last GP refitted by MAP "
+            "on the same data, once as it was and once with every lengthscale at or above the input noise's std "
+            "(`refit_floor.json`, `benchmarks/refit_floor.py`); the answer by the arm's own rule, scored exactly "
+            "under extend. The data are the run's, so this is the floor's effect on the fit alone.", "",
+            *tables.refit_floor_table(refit, noise), ""]
+
+
 def _lift_and_shake(folder: Path) -> List[str]:
     calibration, sweep = tables.read_json(folder, "calibration.json"), tables.read_json(folder, "sweep.json")
     lines = []
@@ -248,8 +263,9 @@ PAGES: Dict[str, StudyPage] = {
          "--seeds 0 1 2 3 4 5 6 7",
          "python benchmarks/rescore_extend.py --out results/robust_extend/bo_rescored.json",
          "ubotorch reproduce robust --suite extend --runs 10 --workers 2 --out results/robust_extend",
-         "ubotorch reproduce report results/robust_extend"),
-        (_robust, _boundary_pilot, _embedded("table.md", "Tables"))),
+         "ubotorch reproduce report results/robust_extend",
+         "python benchmarks/refit_floor.py --out results/robust_extend/refit_floor.json"),
+        (_robust, _refit_floor, _boundary_pilot, _embedded("table.md", "Tables"))),
     "lift_and_shake": StudyPage(
         "Does the grasp hold? The lift-and-shake check and its referee",
         "The object rests on a table, torque-limited fingers close until they stop, the hand lifts and shakes it "

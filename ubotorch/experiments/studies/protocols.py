@@ -244,8 +244,9 @@ ROBUST_SMOKE: Dict[str, Protocol] = {
 _EXTEND_LOOP = {"boundary": "extend", "sigma_point_boundary": None}
 _EXTEND_METHODS = ("bo-map", "bo-mcmc", "ubo-map", "ubo-mcmc", "ubo-sc-map", "ubo-sc-mcmc", "ubo-auto-map",
                    "ubo-auto-mcmc", "ubo-auto-cont-map", "ubo-auto-cont-mcmc", "ubo-auto-cont-ds-map",
-                   "ubo-auto-cont-ds-mcmc", "ubo-auto-floor-map", "ubo-auto-cont-floor-map",
-                   "ubo-auto-cont-ds-floor-map", "botorch-exp-2d1", "botorch-exp-32")
+                   "ubo-auto-cont-ds-mcmc", "ubo-auto-floor-map", "ubo-auto-floor-mcmc",
+                   "ubo-auto-cont-floor-map", "ubo-auto-cont-floor-mcmc", "ubo-auto-cont-ds-floor-map",
+                   "ubo-auto-cont-ds-floor-mcmc", "botorch-exp-2d1", "botorch-exp-32")
 ROBUST_EXTEND: Dict[str, Protocol] = {
     f"{name}~extend": dataclasses.replace(ROBUST[name], label=f"{ROBUST[name].label}, noise extends",
                                           loop={**ROBUST[name].loop, **_EXTEND_LOOP}, methods=_EXTEND_METHODS,

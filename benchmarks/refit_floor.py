@@ -73,7 +73,7 @@ def main() -> None:
             rows = [refit_run(log, name) for log in logs if _finished(log)]
             if rows:
                 table.setdefault(name, {})[method] = {
-                    "runs": len(rows),
+                    "runs": len(rows), "input_noise_std": robust.FUNCTIONS[name][2],
                     **{f"median_regret_{k}": statistics.median(r[f"regret_{k}"] for r in rows)
                        for k in ("as_run", "refit", "floor")},
                     "per_run": rows}

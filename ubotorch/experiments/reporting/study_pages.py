@@ -139,15 +139,12 @@ def _refit_floor(folder: Path) -> List[str]:
     refit = tables.read_json(folder, "refit_floor.json")
     if refit is None:
         return []
-    from ubotorch.experiments.studies.robust import FUNCTIONS
-
-    noise = {name: FUNCTIONS[name][2] for name in refit["problems"]}
     return ["## What the lengthscale floor changes", "",
             "Each finished run of the arms without the floor, resumed from its log and its last GP refitted by MAP "
             "on the same data, once as it was and once with every lengthscale at or above the input noise's std "
             "(`refit_floor.json`, `benchmarks/refit_floor.py`); the answer by the arm's own rule, scored exactly "
             "under extend. The data are the run's, so this is the floor's effect on the fit alone.", "",
-            *tables.refit_floor_table(refit, noise), ""]
+            *tables.refit_floor_table(refit), ""]
 
 
 def _lift_and_shake(folder: Path) -> List[str]:

@@ -189,14 +189,14 @@ def rescore_table(rescored: dict) -> List[str]:
     return lines
 
 
-def refit_floor_table(refit: dict, noise: dict) -> List[str]:
+def refit_floor_table(refit: dict) -> List[str]:
     """A run's last model refitted with and without the lengthscale floor on the same data: how many fits
-    go below the noise (``noise``: problem -> std), and the answer's median regret each way."""
+    go below the noise, and the answer's median regret each way."""
     lines = ["| problem | method | runs | fits below the noise, as run | median (worst) regret: as run / refitted / "
              "with the floor | best observation |", "|---|---|---|---|---|---|"]
     for problem, methods in refit["problems"].items():
         for method, entry in methods.items():
-            below = sum(min(r["lengthscales_as_run"]) < noise[problem] for r in entry["per_run"])
+            below = sum(min(r["lengthscales_as_run"]) < entry["input_noise_std"] for r in entry["per_run"])
             best = statistics.median(r["best_observation_regret"] for r in entry["per_run"])
             regrets = " / ".join(f"{format_number(entry[f'median_regret_{k}'], 2)} "
                                  f"({format_number(max(r[f'regret_{k}'] for r in entry['per_run']), 2)})"

@@ -119,3 +119,21 @@ def test_compress_keeps_trial_files_byte_for_byte(tmp_path):
     assert not (trials / "glass-bo-000.jsonl").exists()
     assert lzma.decompress((trials / "glass-bo-000.jsonl.xz").read_bytes()).decode() == text[: text.rfind("\n") + 1]
     assert [r["type"] for r in JsonLines(trials / "glass-bo-000.jsonl").read_raw()] == ["validation", "trial"]
+
+
+def test_resuming_a_compacted_log_writes_no_second_config_line(tmp_path):
+    import torch
+
+    from ubotorch import BayesianOptimizer
+    from ubotorch.loop.records import JsonLines
+
+    log = tmp_path / "log.jsonl"
+    box = torch.tensor([[0.0, 0.0], [1.0, 1.0]], dtype=torch.float64)
+    first = BayesianOptimizer(box, acquisition="ei", hyperparameters="map", n_init=3, log_path=log)
+    first.run(lambda x: float(-(x ** 2).sum()), 4, progress=False)
+    assert JsonLines(log).compact() and not log.exists()
+    resumed = BayesianOptimizer.resume(log)
+    resumed.run(lambda x: float(-(x ** 2).sum()), 5, progress=False)
+    rows = JsonLines(log).read_raw()
+    assert [r["type"] for r in rows].count("config") == 1
+    assert len([r for r in rows if r["type"] == "evaluation"]) == len(resumed.history) > len(first.history)

@@ -56,7 +56,9 @@ class Loop:
         self._pending_phase = "bo"  # how the point being evaluated was chosen (set by ask)
         self.log_path = log_path
         self._log = None if log_path is None else JsonLines(log_path)
-        if self._log is not None and not os.path.exists(self.log_path):
+        # A compacted log (only its ``.xz`` twin exists) is an existing log: appending the config line
+        # to it would inflate it and write a second config line after its evaluations.
+        if self._log is not None and not self._log.existing_path().exists():
             self._log.append(config_line())
 
     @property

@@ -28,7 +28,8 @@ from ubotorch.models import fit_map
 
 
 def _answer_regret(optimizer: BayesianOptimizer, expected, optimum: float) -> float:
-    optimizer._outcomes, optimizer._continuous = None, None  # the answer of the model just fitted
+    # The answer of the model just fitted: a new fit count invalidates the cached continuous answer.
+    optimizer._outcomes = None
     optimizer._fits += 1
     return optimum - float(expected(optimizer._incumbent_unit().unsqueeze(0))[0])
 

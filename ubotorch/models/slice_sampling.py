@@ -18,17 +18,15 @@ from torch import Tensor
 
 from .gp import GP
 
+__all__ = ["slice_sample", "sample_hyperparameters"]
+
 #: A bound of the sampled box: one float for every axis, or one per axis.
 Bound = Union[float, Sequence[float]]
 
 
-def _per_axis(bound: Bound, d: int) -> List[float]:
-    values = [float(bound)] * d if isinstance(bound, (int, float)) else [float(v) for v in bound]
-    if len(values) != d:
-        raise ValueError(f"bounds must hold a float or {d} values per side, got {bound!r}")
-    return values
-
-__all__ = ["slice_sample", "sample_hyperparameters"]
+def _per_axis(value: Union[float, Sequence[float]], d: int) -> List[float]:
+    """One float for every axis, or one per axis, as a list of floats (its length unchecked)."""
+    return [float(value)] * d if isinstance(value, (int, float)) else [float(v) for v in value]
 
 _BLOCK = 512  # uniforms drawn per call to the generator
 
@@ -116,12 +114,14 @@ def _slice_sample(
         if int(value) != value or value < least:
             raise ValueError(f"{name} must be an integer >= {least}, got {value!r}")
     d = x0.shape[0]
-    widths = [float(step_size)] * d if isinstance(step_size, (int, float)) else [float(w) for w in step_size]
+    widths = _per_axis(step_size, d)
     if len(widths) != d or not all(math.isfinite(w) and w > 0 for w in widths):
         raise ValueError(f"step_size must be positive, a float or {d} values, got {step_size!r}")
     min_width = [1e-3 * w for w in widths]
     lower, upper = ([-math.inf] * d, [math.inf] * d) if bounds is None else (_per_axis(bounds[0], d),
                                                                            _per_axis(bounds[1], d))
+    if len(lower) != d or len(upper) != d:
+        raise ValueError(f"bounds must hold a float or {d} values per side, got {bounds!r}")
 
     x = x0.detach().clone()
     point = x.tolist()

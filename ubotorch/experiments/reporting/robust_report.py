@@ -25,6 +25,7 @@ from typing import Any, Dict, List, Sequence, Tuple, Union
 
 import numpy as np
 
+from ubotorch.boundary import BOUNDARIES
 from ubotorch.loop.records import JsonLines, RobustnessRecord
 
 from .report import without_nan, confidence_interval, paired_tests
@@ -347,7 +348,7 @@ def make_report(out_dir: Union[str, Path]) -> Dict[str, Any]:
     (:data:`EXTEND_REFERENCES`, :data:`EXTEND_HEAD_TO_HEAD`); any other with the paper's UBO."""
     out = Path(out_dir)
     problems = read_experiment(out).get("problems", {})
-    if problems and all("~" in name for name in problems):  # every problem names its boundary model
+    if problems and all(name.partition("~")[2] in BOUNDARIES for name in problems):  # "<function>~extend"
         summary = summarize(out, EXTEND_HEAD_TO_HEAD, EXTEND_REFERENCES)
     else:
         summary = summarize(out)

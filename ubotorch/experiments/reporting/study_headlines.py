@@ -58,9 +58,14 @@ def _robust(folder: Path) -> Optional[str]:
     if summary is None:
         return None
     pooled = summary["pooled"]["all"]
+    return (f"best wins–losses against the paper's UBO ({pooled['reference']}), pooled over problems and runs: "
+            f"{_best_counts(pooled)}")
+
+
+def _best_counts(pooled: dict) -> str:
+    """The three methods of a pooled comparison with the best net wins: "m w–l (p = ...)", joined."""
     rows = sorted(pooled["methods"].items(), key=lambda kv: kv[1]["losses"] - kv[1]["wins"])[:3]
-    best = "; ".join(f"{m} {e['wins']}–{e['losses']} (p = {format_p(e['p_sign'])})" for m, e in rows)
-    return f"best wins–losses against the paper's UBO ({pooled['reference']}), pooled over problems and runs: {best}"
+    return "; ".join(f"{m} {e['wins']}–{e['losses']} (p = {format_p(e['p_sign'])})" for m, e in rows)
 
 
 def _rules(folder: Path) -> Optional[str]:
@@ -88,9 +93,8 @@ def _robust_extend(folder: Path) -> Optional[str]:
     summary = read_json(folder, "summary.json")
     if summary is not None:
         pooled = summary["pooled"]["d >= 4"]
-        rows = sorted(pooled["methods"].items(), key=lambda kv: kv[1]["losses"] - kv[1]["wins"])[:3]
         return (f"at d >= 4, wins–losses against plain BO ({pooled['reference']}), pooled over problems and runs: "
-                + "; ".join(f"{m} {e['wins']}–{e['losses']} (p = {format_p(e['p_sign'])})" for m, e in rows))
+                f"{_best_counts(pooled)}")
     pilot = read_json(folder, "pilot.json")
     if pilot is None:
         return None

@@ -92,3 +92,28 @@ def test_the_extend_suite_runs_every_arm_where_the_noise_lands():
     reset = make_specs(ROBUST, "ubotorch.experiments.studies.robust:make_problem", ["peak4"], 1, methods=["ubo-map"])[0]
     same = next(s for s in specs if s.method == "ubo-map")
     assert same.loop.seed == reset.loop.seed  # the reset study's initial designs, pair by pair
+
+
+def test_the_grasp_extend_suite_runs_the_beyond_study_seeds_where_the_noise_lands():
+    from ubotorch.experiments.studies.protocols import BEYOND, ROBUST_GRASP_EXTEND
+    from ubotorch.experiments.framework.spec import make_specs
+    from ubotorch.loop.config import LoopConfig
+
+    assert set(ROBUST_GRASP_EXTEND) == {"bottle~6d~extend", "glass~6d~extend"}
+    specs = make_specs(ROBUST_GRASP_EXTEND, "ubotorch.experiments.studies.robust:make_problem", ["glass~6d~extend"], 2)
+    beyond = make_specs(BEYOND, "ubotorch.experiments.studies.beyond:make_problem", ["glass~6d"], 2)
+    assert {s.method for s in specs} == {"bo-mcmc", "ubo-auto-cont-floor-mcmc"}
+    for spec in specs:
+        assert (spec.loop.boundary, spec.loop.sigma_point_model) == ("extend", "extend"), spec.method
+        assert spec.loop.hyperparameters == "mcmc" and spec.n_iter == BEYOND["glass~6d"].n_iter
+        twin = next(s for s in beyond if s.run == spec.run)
+        assert spec.loop.seed == twin.loop.seed  # the beyond study's initial designs, pair by pair
+    ubo = next(s for s in specs if s.method == "ubo-auto-cont-floor-mcmc").loop
+    protocol = BEYOND["glass~6d"].loop
+    # The library's options on the grasp protocol: what only the protocol sets differs from LoopConfig().
+    assert ubo.replace(**{k: getattr(LoopConfig(), k) for k in protocol}, seed=0) == \
+        LoopConfig(incumbent="continuous", lengthscale_floor="noise")
+    problem = robust.make_problem("glass~6d~extend")
+    assert problem.name == "glass~6d~extend" and problem.bounds.shape == (2, 6)
+    with pytest.raises(ValueError, match="glass~6d~extend"):
+        robust.make_problem("glass~6d~clip")

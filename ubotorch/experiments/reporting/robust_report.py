@@ -348,7 +348,7 @@ def make_report(out_dir: Union[str, Path]) -> Dict[str, Any]:
     (:data:`EXTEND_REFERENCES`, :data:`EXTEND_HEAD_TO_HEAD`); any other with the paper's UBO."""
     out = Path(out_dir)
     problems = read_experiment(out).get("problems", {})
-    if problems and all(name.partition("~")[2] in BOUNDARIES for name in problems):  # "<function>~extend"
+    if problems and all(name.rpartition("~")[2] in BOUNDARIES for name in problems):  # "<function>~extend"
         summary = summarize(out, EXTEND_HEAD_TO_HEAD, EXTEND_REFERENCES)
     else:
         summary = summarize(out)

@@ -12,8 +12,9 @@ from typing import Any, Dict, Optional, Tuple
 
 from simulators.objects.catalog import MESH_OBJECTS, OBJECT_NAMES
 
-__all__ = ["BEYOND", "GRASP", "GRASP_OBJECTS", "HOLD", "HOLD_OBJECTS", "PAPER_TABLE1", "PHYSICAL", "PHYSICAL_NOISE", "Protocol", "ROBUST",
-           "ROBUST_EXTEND", "ROBUST_SMOKE", "STUDIES", "SYNTHETIC", "Study"]
+__all__ = ["BEYOND", "GRASP", "GRASP_EXTEND_METHODS", "GRASP_OBJECTS", "HOLD", "HOLD_OBJECTS", "PAPER_TABLE1", "PHYSICAL",
+           "PHYSICAL_NOISE", "Protocol", "ROBUST", "ROBUST_EXTEND", "ROBUST_GRASP_EXTEND", "ROBUST_SMOKE", "STUDIES",
+           "SYNTHETIC", "Study"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -253,6 +254,17 @@ ROBUST_EXTEND: Dict[str, Protocol] = {
                                           seed_problem=name)
     for name in ROBUST if name != "bottle"
 }
+# The 6-D grasp problems of the beyond study where the noise lands ("<name>~6d~extend": the pose
+# beyond the parameter box is simulated), from the beyond study's seeds: plain BO against the
+# library's UBO (the rule by dimension, the continuous answer, lengthscales no shorter than the
+# noise), both with slice-sampled hyperparameters as in the paper's grasp protocol.
+GRASP_EXTEND_METHODS = ("bo-mcmc", "ubo-auto-cont-floor-mcmc")
+ROBUST_GRASP_EXTEND: Dict[str, Protocol] = {
+    f"{name}~extend": dataclasses.replace(BEYOND[name], label=f"{BEYOND[name].label}, noise extends",
+                                          loop={**BEYOND[name].loop, **_EXTEND_LOOP}, methods=GRASP_EXTEND_METHODS,
+                                          seed_problem=name)
+    for name in ("bottle~6d", "glass~6d")  # robust.GRASP_EXTEND_PROBLEMS
+}
 
 STUDIES: Dict[str, Study] = {
     "synthetic": Study("synthetic", SYNTHETIC, "ubotorch.experiments.studies.synthetic:make_problem", "--function", 100,
@@ -269,6 +281,7 @@ STUDIES: Dict[str, Study] = {
                   report="ubotorch.experiments.studies.hold:make_report"),
     "robust": Study("robust", ROBUST, "ubotorch.experiments.studies.robust:make_problem", "--problems", 20, "out/robust",
                     "ubotorch.experiments.studies.robust:figures",
-                    {"standard": ROBUST, "smoke": ROBUST_SMOKE, "extend": ROBUST_EXTEND},
+                    {"standard": ROBUST, "smoke": ROBUST_SMOKE, "extend": ROBUST_EXTEND,
+                     "grasp-extend": ROBUST_GRASP_EXTEND},
                     "ubotorch.experiments.reporting.robust_report:make_report"),
 }

@@ -1,6 +1,6 @@
 """The robust study's problems: which robust BO gives the safest answer per evaluation.
 
-``ubotorch reproduce robust --suite standard|smoke`` runs the methods of
+``ubotorch reproduce robust --suite standard|smoke|extend|grasp-extend`` runs the methods of
 ``ubotorch.experiments.loops.methods.METHODS`` (plain BO, UBO with each integration rule, BoTorch's
 risk-averse BO) on the problems of ``protocols.ROBUST`` (or ``ROBUST_SMOKE``), all from the same
 initial designs with the same budgets. The workers build a problem by name with
@@ -14,7 +14,8 @@ initial designs with the same budgets. The workers build a problem by name with
 the grasp problem measures mean / worst / std only (its robust optimum is unknown). Both follow
 the protocol's reset rule; a problem named ``<function>~extend`` or ``<function>~clip`` measures
 under that boundary model (``ubotorch.boundary``) against its own robust optimum
-(``boundary_optima.BOUNDARY_OPTIMA``).
+(``boundary_optima.BOUNDARY_OPTIMA``), and the beyond study's 6-D grasp problems as
+``<name>~extend`` (``--suite grasp-extend``) measure where the noise lands, beyond the box.
 """
 from __future__ import annotations
 
@@ -30,7 +31,7 @@ from ubotorch.test_functions import RKHS, GaussianMixture, SyntheticTestFunction
 
 from ubotorch.experiments.framework.spec import Problem
 
-__all__ = ["FUNCTIONS", "ROBUST_OPTIMA", "exact_expectation", "figures", "make_problem", "robust_measure"]
+__all__ = ["FUNCTIONS", "GRASP_EXTEND_PROBLEMS", "ROBUST_OPTIMA", "exact_expectation", "figures", "make_problem", "robust_measure"]
 
 #: name -> (class, label, input noise sigma on the unit cube)
 FUNCTIONS: Dict[str, Tuple[Type[SyntheticTestFunction], str, float]] = {
@@ -46,6 +47,8 @@ FUNCTIONS: Dict[str, Tuple[Type[SyntheticTestFunction], str, float]] = {
 }
 #: The grasp problem of the study (``ubotorch.experiments.studies.grasp``).
 GRASP_PROBLEM = "bottle"
+#: The beyond study's 6-D grasp problems that run as ``<name>~extend`` (``protocols.ROBUST_GRASP_EXTEND``).
+GRASP_EXTEND_PROBLEMS = ("bottle~6d", "glass~6d")
 
 #: Robust optima (unit cube, J*) of the paper's functions, by ``robust_functions.find_robust_optimum``
 #: on ``expected_value`` (tests/test_robust_functions.py recomputes them).
@@ -106,10 +109,18 @@ def make_problem(name: str) -> Problem:
         problem = grasp_problem(name)
         problem.label = f"Grasp: {problem.label}"
         return problem
+    pose, _, beyond = name.rpartition("~")
+    if pose in GRASP_EXTEND_PROBLEMS and beyond == "extend":
+        from .beyond import make_problem as beyond_problem
+
+        problem = beyond_problem(pose)  # measured by the runs' sampled robustness, under the loop's boundary
+        problem.name, problem.label = name, f"Grasp: {problem.label}, noise extends"
+        return problem
     base, _, boundary = name.partition("~")
     if base not in FUNCTIONS or boundary not in ("", "extend", "clip"):
-        raise ValueError(f"problem must be one of {sorted([*FUNCTIONS, GRASP_PROBLEM])}, or a function's name "
-                         f"with '~extend' or '~clip', got {name!r}")
+        raise ValueError(f"problem must be one of {sorted([*FUNCTIONS, GRASP_PROBLEM])}, a function's name "
+                         f"with '~extend' or '~clip', or one of {[f'{p}~extend' for p in GRASP_EXTEND_PROBLEMS]}, "
+                         f"got {name!r}")
     cls, label, std = FUNCTIONS[base]
     boundary = boundary or "reset"
     function = cls()

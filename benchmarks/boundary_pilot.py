@@ -1,6 +1,7 @@
-"""Pilot of the robust study under the "extend" boundary model: plain BO, UBO's library default
-and UBO with the continuous answer (with either lengthscale prior), on a few seeds of the d >= 4
-problems, with the study's budgets unless ``--iters`` says otherwise.
+"""Pilot of the robust study under the "extend" boundary model: plain BO, UBO with its answer among
+the observed points (``incumbent="unscented"``, the library's rule) and UBO with the continuous
+answer (with either lengthscale prior), all without the lengthscale floor, on a few seeds of the
+d >= 4 problems, with the study's budgets unless ``--iters`` says otherwise.
 
     PYTHONPATH=. python benchmarks/boundary_pilot.py --out results/robust_extend/pilot.json \
         --problems peak4 hartmann6 --seeds 0 1 2 3 4 5 6 7
@@ -27,9 +28,9 @@ from ubotorch.loop.records import write_atomically
 
 METHODS = {
     "bo": PRESETS["bo"].replace(boundary="extend", sigma_point_boundary=None, hyperparameters="map"),
-    "ubo-default": LoopConfig(hyperparameters="map"),
-    "ubo-continuous": LoopConfig(hyperparameters="map", incumbent="continuous"),
-    "ubo-continuous-dimscaled": LoopConfig(hyperparameters="map", incumbent="continuous",
+    "ubo-unscented": LoopConfig(hyperparameters="map", incumbent="unscented", lengthscale_floor="none"),
+    "ubo-continuous": LoopConfig(hyperparameters="map", incumbent="continuous", lengthscale_floor="none"),
+    "ubo-continuous-dimscaled": LoopConfig(hyperparameters="map", incumbent="continuous", lengthscale_floor="none",
                                            lengthscale_prior="dim-scaled"),
 }
 

@@ -6,7 +6,7 @@ import torch
 
 from ubotorch import BayesianOptimizer
 from ubotorch.acquisition import UnscentedOutcome
-from ubotorch.loop.config import LoopConfig
+from ubotorch.loop.config import PRESETS, LoopConfig
 
 
 def bowl(x):
@@ -83,8 +83,15 @@ def test_the_noise_floor_follows_the_input_noise_and_resumes(tmp_path):
     covariance = torch.tensor([[0.0004, 0.0001], [0.0001, 0.0009]], dtype=torch.float64)
     matrix = BayesianOptimizer(box, lengthscale_floor="noise", input_covariance=covariance)
     assert matrix._noise_floor(covariance) == pytest.approx([0.02, 0.03])
-    assert BayesianOptimizer(box)._noise_floor(None) is None  # "none", the default
-    with pytest.raises(ValueError, match="lengthscale_floor='noise' needs"):
-        BayesianOptimizer(box, lengthscale_floor="noise", input_covariance=lambda x: covariance)
+    assert BayesianOptimizer(box)._noise_floor(None) == [0.01, 0.01]  # "noise", the default
+    assert BayesianOptimizer(box, PRESETS["ubo"])._noise_floor(None) is None  # the presets: "none"
+
+    def per_point(X):  # std 0.02 + 0.1 x on the first axis, 0.05 on the second
+        return torch.diag_embed(torch.stack([(0.02 + 0.1 * X[..., 0]) ** 2, torch.full_like(X[..., 0], 0.0025)], -1))
+
+    floor = BayesianOptimizer(box, input_covariance=per_point)._noise_floor(per_point)
+    assert floor == pytest.approx([0.02, 0.05])  # the smallest std per axis (the Sobol sample starts at 0)
+    with pytest.raises(ValueError, match="must return n x 2 x 2"):
+        BayesianOptimizer(box, input_covariance=lambda X: X)
     with pytest.raises(ValueError, match="lengthscale_floor must be one of"):
         LoopConfig(lengthscale_floor="data")

@@ -55,7 +55,8 @@ def test_round_trip_and_keyword_constructor_agree(tmp_path):
     assert LoopConfig.from_dict(config.to_dict()) == config
     bounds = torch.tensor([[0.0], [1.0]])
     by_keywords = BayesianOptimizer(bounds, acquisition="uei", incumbent="unscented", rule="ut", n_init=3, seed=7,
-                                    kappa=0.5, signal_variance=2.0, boundary="reset", sigma_point_boundary="reset")
+                                    kappa=0.5, signal_variance=2.0, boundary="reset", sigma_point_boundary="reset",
+                                    lengthscale_floor="none")
     assert by_keywords.config == BayesianOptimizer(bounds, config).config == config
 
 

@@ -22,12 +22,18 @@ def test_user_bounds_are_normalised_and_respected():
     def objective(x):  # the user's units -> the unit cube of the test function
         return f((x - bounds[0]) / (bounds[1] - bounds[0]))
 
-    opt = BayesianOptimizer(bounds, n_init=4, seed=0, input_noise_std=0.1, hyperparameters="map", **FAST)
-    result = opt.run(objective, 3, progress=False)
-    assert result.X.shape == (7, 2) and result.Y.shape == (7,)
-    assert torch.all(result.X >= bounds[0]) and torch.all(result.X <= bounds[1])
-    assert result.x_best.shape == (2,)
-    assert any(torch.equal(result.x_best, x) for x in result.X)  # the incumbent is an observed point
+    for incumbent in ("unscented", "continuous"):
+        opt = BayesianOptimizer(bounds, n_init=4, seed=0, input_noise_std=0.1, hyperparameters="map",
+                                incumbent=incumbent, **FAST)
+        result = opt.run(objective, 3, progress=False)
+        assert result.X.shape == (7, 2) and result.Y.shape == (7,)
+        assert torch.all(result.X >= bounds[0]) and torch.all(result.X <= bounds[1])
+        assert result.x_best.shape == (2,)
+        assert torch.all(result.x_best >= bounds[0]) and torch.all(result.x_best <= bounds[1])
+    assert not any(torch.equal(result.x_best, x) for x in result.X)  # the continuous answer: not a point tried
+    opt = BayesianOptimizer(bounds, n_init=4, seed=0, input_noise_std=0.1, hyperparameters="map",
+                            incumbent="unscented", **FAST)
+    assert any(torch.equal(opt.run(objective, 3, progress=False).x_best, x) for x in result.X)  # an observed point
     record = result.history[-1]
     for key in ("x", "y", "incumbent", "incumbent_uo", "fit_seconds", "acq_seconds", "phase"):
         assert key in record

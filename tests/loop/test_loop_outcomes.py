@@ -10,7 +10,8 @@ FAST = dict(num_samples=4, burn_in=10, num_restarts=4, raw_samples=64)
 @pytest.mark.parametrize("maximize", [True, False])
 def test_one_batch_per_iteration_gives_the_incumbent_its_value_and_the_result(maximize, monkeypatch):
     f = GaussianMixture()
-    opt = BayesianOptimizer(f.bounds, n_init=3, seed=2, input_noise_std=0.05, maximize=maximize, **FAST)
+    opt = BayesianOptimizer(f.bounds, n_init=3, seed=2, input_noise_std=0.05, maximize=maximize,
+                            incumbent="unscented", **FAST)
     calls = []
     original = BayesianOptimizer._unscented_outcome
 

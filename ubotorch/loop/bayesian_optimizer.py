@@ -34,6 +34,8 @@ __all__ = ["BayesianOptimizer", "Result"]
 
 _KERNELS = {"matern52": Matern52Kernel, "rbf": RBFKernel}
 _FORMAT_VERSION = 1
+# Points of the box at which a covariance that depends on x sets the lengthscale floor.
+_FLOOR_POINTS = 64
 
 
 class BayesianOptimizer(Loop):
@@ -284,8 +286,14 @@ class BayesianOptimizer(Loop):
             return list(std) if isinstance(std, tuple) else [std] * self.dim
         if isinstance(input_covariance, Tensor):
             return input_covariance.double().diagonal().clamp(min=0.0).sqrt().tolist()
-        raise ValueError("lengthscale_floor='noise' needs input_noise_std or an input_covariance matrix: "
-                         "a covariance that depends on x has no single std per axis")
+        # A covariance that depends on x has no single std per axis: the smallest on each axis over
+        # a fixed Sobol sample of the box, so the floor stays below the noise wherever it was seen.
+        points = torch.quasirandom.SobolEngine(self.dim).draw(_FLOOR_POINTS, dtype=torch.float64)
+        covariance = torch.as_tensor(input_covariance(points), dtype=torch.float64)
+        if covariance.shape != (_FLOOR_POINTS, self.dim, self.dim):
+            raise ValueError(f"input_covariance(X: n x {self.dim}) must return n x {self.dim} x {self.dim}, "
+                             f"got {tuple(covariance.shape)}")
+        return covariance.diagonal(dim1=-2, dim2=-1).clamp(min=0.0).sqrt().min(dim=0).values.tolist()
 
     def _current_model(self) -> GP:
         if self.model is None or self.model.train_X.shape[0] != len(self._X):

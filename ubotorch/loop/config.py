@@ -62,10 +62,10 @@ class LoopConfig:
         input_noise_std: sigma_x of the input noise in normalised units (a fraction of each
             parameter's range, >= 0): one value for every axis, or one per axis (a tuple of d;
             ``docs/boundary.md`` says how to give it in user units).
-        incumbent: "unscented" (argmax of the unscented outcome over observed points, the
-            paper), "best" (the best observation) or "continuous" (argmax of the unscented
-            outcome, the robust posterior mean, over the box: L-BFGS-B from the observed points
-            with the highest outcome, so the answer need not be a point tried).
+        incumbent: "continuous" (argmax of the unscented outcome, the robust posterior mean,
+            over the box: L-BFGS-B from the observed points with the highest outcome, so the
+            answer need not be a point tried; the default), "unscented" (its argmax over the
+            observed points, the paper and every preset) or "best" (the best observation).
         hyperparameters: "mcmc" (slice sampling, the paper), "map" or "fixed".
         n_init: number of Latin-hypercube initial points (>= 1).
         seed: seed of every random choice of the run.
@@ -113,19 +113,21 @@ class LoopConfig:
         lengthscale_prior: "normal" (Normal(``lengthscale_prior_loc``, 10) on each
             log-lengthscale) or "dim-scaled" (Hvarfner et al. 2024, BoTorch's default since
             0.12: Normal(sqrt(2) + log(d) / 2, sqrt(3)), longer lengthscales as d grows).
-        lengthscale_floor: "none" (lengthscales from 1e-3) or "noise" (no lengthscale shorter
-            than the input noise's std on its axis, ``input_noise_std`` or the square root of
-            ``input_covariance``'s diagonal): the robust objective averages away anything
-            narrower, and a fit that reaches below it (in 4-D and up, two axes at 1e-3 and two
-            at 1e2 were seen) turns the unscented outcome into noise.
+        lengthscale_floor: "noise" (no lengthscale shorter than the input noise's std on its
+            axis, ``input_noise_std`` or the square root of ``input_covariance``'s diagonal, for a
+            covariance that depends on x its smallest over a Sobol sample of the box; the default) or "none" (lengthscales from 1e-3; every preset): the robust objective
+            averages away anything narrower, and a fit that reaches below it (in 4-D and up, two
+            axes at 1e-3 and two at 1e2 were seen) turns the unscented outcome into noise.
 
-    The switches after ``raw_samples`` exist for the ablations of FAITHFULNESS.md; their
-    defaults are the settings of the committed reproductions, which run the presets (rule "ut").
+    The switches after ``raw_samples`` exist for the ablations of FAITHFULNESS.md. The defaults
+    of ``incumbent``, ``rule``, ``boundary`` and ``lengthscale_floor`` are the robust study's
+    choice (``results/robust_extend``); the committed reproductions run the presets, which pin
+    the paper's (``incumbent="unscented"``, rule "ut", boundary "reset", no floor).
     """
 
     acquisition: AcquisitionLike = "uei"
     input_noise_std: Union[float, Tuple[float, ...]] = 0.01
-    incumbent: str = "unscented"
+    incumbent: str = "continuous"
     hyperparameters: str = "mcmc"
     n_init: int = 5
     seed: int = 0
@@ -149,7 +151,7 @@ class LoopConfig:
     incumbent_rule: Optional[str] = None
     boundary: str = "extend"
     lengthscale_prior: str = "normal"
-    lengthscale_floor: str = "none"
+    lengthscale_floor: str = "noise"
 
     def __post_init__(self) -> None:
         problems = [f"{name} must be {expected}, got {getattr(self, name)!r}"
@@ -258,6 +260,8 @@ class LoopConfig:
         data["acquisition"] = acquisition
         data.setdefault("rule", "ut")  # a log older than the option: the unscented transform ran
         data.setdefault("boundary", "reset")  # older than the option: the protocol reset
+        data.setdefault("lengthscale_prior", "normal")  # older than these: no other existed
+        data.setdefault("lengthscale_floor", "none")
         if isinstance(data.get("input_noise_std"), list):
             data["input_noise_std"] = tuple(data["input_noise_std"])
         return cls(**data)
@@ -270,9 +274,10 @@ class LoopConfig:
 #: configuration further reads kappa = 0 and biases EI by 0.01 / sigma_s (``kappa``, ``ei_bias``).
 _AUTHORS = dict(sigma_point_boundary="none", prior_mean="zero", lengthscale_prior_loc=1.0, optimizer="direct",
                 burn_in=100)
-#: Every preset keeps the paper's unscented transform (rule "ut") and its boundary model (the
-#: protocol's reset, sigma points included), whatever ``LoopConfig``'s defaults.
-_PAPER = dict(rule="ut", boundary="reset")
+#: Every preset keeps the paper's unscented transform (rule "ut"), its boundary model (the
+#: protocol's reset, sigma points included) and its lengthscales (no floor), whatever
+#: ``LoopConfig``'s defaults.
+_PAPER = dict(rule="ut", boundary="reset", lengthscale_floor="none")
 PRESETS: Dict[str, LoopConfig] = {
     "bo": LoopConfig(acquisition="ei", incumbent="best", sigma_point_boundary="reset", **_PAPER),
     "ubo": LoopConfig(acquisition="uei", incumbent="unscented", sigma_point_boundary="reset", **_PAPER),

@@ -59,12 +59,17 @@ HEAD_TO_HEAD = (("ubo-sc-mcmc", "ubo-qmc-mcmc"), ("ubo-sc-map", "ubo-qmc-map"), 
                 ("botorch-exp-2d1-mcmc", "botorch-exp-2d1"), ("botorch-var-2d1-mcmc", "botorch-var-2d1"),
                 ("botorch-var-2d1-mcmc", "botorch-exp-2d1-mcmc"), ("botorch-exp-32-mcmc", "botorch-exp-32"),
                 ("botorch-var-32-mcmc", "botorch-var-32"))
-#: The extend study's pairs: what the lengthscale floor changes, and the floor's arms against BoTorch.
+#: The extend study's pairs: what the lengthscale floor changes, the floor's arms against BoTorch,
+#: and the slice-sampled arms (the library's default fit) against plain BO fitted the same way.
 EXTEND_HEAD_TO_HEAD = (("ubo-auto-floor-map", "ubo-auto-map"), ("ubo-auto-cont-floor-map", "ubo-auto-cont-map"),
                        ("ubo-auto-cont-ds-floor-map", "ubo-auto-cont-ds-map"),
                        ("ubo-auto-cont-ds-floor-map", "ubo-auto-cont-floor-map"),
                        ("ubo-auto-cont-floor-map", "botorch-exp-32"), ("ubo-auto-cont-ds-floor-map", "botorch-exp-32"),
-                       ("ubo-auto-cont-floor-map", "botorch-exp-2d1"), ("ubo-auto-cont-ds-floor-map", "botorch-exp-2d1"))
+                       ("ubo-auto-cont-floor-map", "botorch-exp-2d1"), ("ubo-auto-cont-ds-floor-map", "botorch-exp-2d1"),
+                       ("ubo-auto-cont-floor-mcmc", "bo-mcmc"), ("ubo-auto-mcmc", "bo-mcmc"),
+                       ("ubo-auto-cont-floor-mcmc", "ubo-auto-mcmc"), ("ubo-auto-cont-floor-mcmc", "botorch-exp-32"),
+                       ("ubo-auto-cont-floor-mcmc", "ubo-auto-cont-floor-map"), ("bo-mcmc", "bo-map"),
+                       ("ubo-auto-map", "ubo-map"), ("ubo-auto-map", "ubo-sc-map"))
 
 
 def read_curves(out_dir: Union[str, Path]) -> Dict[str, Dict[str, Dict[int, Dict[str, np.ndarray]]]]:
@@ -187,9 +192,22 @@ def _pooled(problems: Dict[str, Tuple[str, Dict[str, Dict[int, float]]]], refere
 
 def _head_to_head(problems: Dict[str, Tuple[str, Dict[str, Dict[int, float]]]],
                   pairs: Sequence[Tuple[str, str]]) -> Dict[str, Dict[str, Any]]:
-    """``{"method vs against": counts}`` for the ``pairs`` that share at least one (problem, run)."""
-    counts = {f"{m} vs {a}": _wins(problems, m, a) for m, a in pairs}
-    return {k: c for k, c in counts.items() if c["pairs"]}
+    """``{"method vs against": counts}`` for the ``pairs`` that share at least one (problem, run);
+    ``counts["by_problem"]``: each problem's own counts and two-sided Wilcoxon ``p`` on the pairs."""
+    counts = {}
+    for m, a in pairs:
+        entry = _wins(problems, m, a)
+        if not entry["pairs"]:
+            continue
+        entry["by_problem"] = {}
+        for problem, (tested, values) in problems.items():
+            if m in values and a in values:
+                paired = sorted(set(values[m]) & set(values[a]))
+                own = _wins({problem: (tested, values)}, m, a)
+                own["p"] = paired_tests([values[a][i] for i in paired], [values[m][i] for i in paired])["wilcoxon"]
+                entry["by_problem"][problem] = {k: own[k] for k in ("wins", "losses", "ties", "p")}
+        counts[f"{m} vs {a}"] = entry
+    return counts
 
 
 def _ranking(problems: Dict[str, Any]) -> Dict[str, Any]:

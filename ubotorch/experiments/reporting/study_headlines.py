@@ -13,6 +13,10 @@ from .study_tables import format_p, pilot_counts, read_json
 
 __all__ = ["HEADLINES", "headline_rows"]
 
+#: The extend study's arm that is the library's default (``LoopConfig()``): the rule by dimension,
+#: the continuous answer, the lengthscale floor, slice sampling.
+_DEFAULT_ARM = "ubo-auto-cont-floor-mcmc"
+
 
 def _labels(folder: Path) -> Dict[str, str]:
     return (read_json(folder, "experiment.json") or {}).get("problems", {})
@@ -93,8 +97,13 @@ def _robust_extend(folder: Path) -> Optional[str]:
     summary = read_json(folder, "summary.json")
     if summary is not None:
         pooled = summary["pooled"]["d >= 4"]
-        return (f"at d >= 4, wins–losses against plain BO ({pooled['reference']}), pooled over problems and runs: "
+        text = (f"at d >= 4, wins–losses against plain BO ({pooled['reference']}), pooled over problems and runs: "
                 f"{_best_counts(pooled)}")
+        default = summary.get("head_to_head", {}).get("d >= 4", {}).get(f"{_DEFAULT_ARM} vs bo-mcmc")
+        if default:
+            text += (f"; the library's default ({_DEFAULT_ARM}) against bo-mcmc {default['wins']}–{default['losses']} "
+                     f"(p = {format_p(default['p_sign'])})")
+        return text
     pilot = read_json(folder, "pilot.json")
     if pilot is None:
         return None

@@ -112,6 +112,23 @@ def _robust(folder: Path) -> List[str]:
     return [] if summary is None else ["## Reading", "", *tables.robust_reading(summary), ""]
 
 
+#: The extend study's comparisons of like with like: the slice-sampled arms against plain BO fitted the same way.
+_SAME_FIT = ("ubo-auto-cont-floor-mcmc vs bo-mcmc", "ubo-auto-mcmc vs bo-mcmc",
+             "ubo-auto-cont-floor-mcmc vs ubo-auto-mcmc")
+
+
+def _same_fit(folder: Path) -> List[str]:
+    summary = tables.read_json(folder, "summary.json")
+    rows = [] if summary is None else tables.head_to_head_by_problem(summary, list(_SAME_FIT))
+    if not rows:
+        return []
+    return ["## The library's default against plain BO, both slice-sampled", "",
+            "`ubo-auto-cont-floor-mcmc` is `LoopConfig()` on each problem's protocol (the rule by dimension, the "
+            "continuous answer, the lengthscale floor, slice sampling); per problem, against plain BO and the "
+            "observed-point answer with the same fit (wins: a lower regret on the same initial design; two-sided "
+            "Wilcoxon signed-rank p on the 10 pairs, not corrected for the many comparisons):", "", *rows, ""]
+
+
 def _quality_maps(folder: Path) -> List[str]:
     stats = tables.read_json(folder, "stats.json")
     return [] if stats is None else ["## The default facets", "", *tables.quality_map_table(stats), ""]
@@ -123,9 +140,10 @@ def _boundary_pilot(folder: Path) -> List[str]:
     if pilot is not None:
         lines += ["## Pilot at d >= 4 under extend", "",
                   f"Final answer's regret J* - J(answer) over {len(pilot['command']['seeds'])} seeds "
-                  f"({pilot['hyperparameters'].upper()} fits; `pilot.json`): plain BO, UBO's library default, UBO with "
-                  "`incumbent=\"continuous\"`, and the same with `lengthscale_prior=\"dim-scaled\"`. The methods "
-                  "share each seed's initial design; the seeds are not the study's.", "",
+                  f"({pilot['hyperparameters'].upper()} fits; `pilot.json`): plain BO, UBO with the answer among the "
+                  "points tried (`incumbent=\"unscented\"`), UBO with `incumbent=\"continuous\"`, and the same with "
+                  "`lengthscale_prior=\"dim-scaled\"`, none with the lengthscale floor. The methods share each "
+                  "seed's initial design; the seeds are not the study's.", "",
                   *tables.pilot_table(pilot), ""]
     if rescored is not None:
         lines += ["## The committed plain-BO answers under both models", "",
@@ -262,7 +280,7 @@ PAGES: Dict[str, StudyPage] = {
          "ubotorch reproduce robust --suite extend --runs 10 --workers 2 --out results/robust_extend",
          "ubotorch reproduce report results/robust_extend",
          "python benchmarks/refit_floor.py --out results/robust_extend/refit_floor.json"),
-        (_robust, _refit_floor, _boundary_pilot, _embedded("table.md", "Tables"))),
+        (_robust, _same_fit, _refit_floor, _boundary_pilot, _embedded("table.md", "Tables"))),
     "lift_and_shake": StudyPage(
         "Does the grasp hold? The lift-and-shake check and its referee",
         "The object rests on a table, torque-limited fingers close until they stop, the hand lifts and shakes it "

@@ -144,6 +144,23 @@ def robust_reading(summary: dict) -> List[str]:
     return lines
 
 
+def head_to_head_by_problem(summary: dict, pairs: List[str]) -> List[str]:
+    """Per problem, each ``"method vs against"`` of ``pairs`` (those in the summary): wins–losses and
+    the two-sided Wilcoxon p on the pairs."""
+    found = {pair: summary["head_to_head"]["all"][pair] for pair in pairs if pair in summary["head_to_head"]["all"]}
+    if not found:
+        return []
+    lines = ["| problem | " + " | ".join(f"{pair}: wins–losses, p" for pair in found) + " |",
+             "|---|" + "---|" * len(found)]
+    for problem, data in summary["problems"].items():
+        cells = []
+        for entry in found.values():
+            own = entry["by_problem"].get(problem)
+            cells.append("—" if own is None else f"{own['wins']}–{own['losses']}, {format_p(own['p'])}")
+        lines.append(f"| {problem.partition('~')[0]} (d = {data['dim']}) | " + " | ".join(cells) + " |")
+    return lines
+
+
 def pilot_counts(summary: dict, method: str, reference: str = "bo") -> tuple:
     """Wins, losses and the two-sided sign-test p of ``method``'s final regrets against ``reference``'s,
     seed by seed over every problem of a boundary pilot (ties left out)."""

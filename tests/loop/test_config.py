@@ -69,3 +69,15 @@ def test_custom_acquisition_must_be_passed_to_from_dict():
     with pytest.raises(ValueError, match="custom acquisition"):
         LoopConfig.from_dict(data)
     assert LoopConfig.from_dict(data, acquisition=factory).acquisition is factory
+
+
+def test_a_log_older_than_an_option_resumes_with_what_ran_then():
+    # Logs from before the rule, the boundary models and the lengthscale options ran the unscented
+    # transform, the reset rule and unfloored lengthscales, whatever the defaults are now.
+    data = PRESETS["ubo"].to_dict()
+    for name in ("rule", "boundary", "lengthscale_prior", "lengthscale_floor"):
+        data.pop(name)
+    config = LoopConfig.from_dict(data)
+    assert (config.rule, config.boundary, config.lengthscale_prior, config.lengthscale_floor) == \
+        ("ut", "reset", "normal", "none")
+    assert LoopConfig().lengthscale_floor == "noise" and LoopConfig().incumbent == "continuous"

@@ -112,6 +112,20 @@ def _robust_extend(folder: Path) -> Optional[str]:
             + "; ".join(f"{m} {w}–{l} (p = {format_p(p)})" for m, (w, l, p) in counts.items()))
 
 
+def _robust_grasp_extend(folder: Path) -> Optional[str]:
+    summary = read_json(folder, "summary.json")
+    if summary is None:
+        return None
+    cells = []
+    for data in summary["problems"].values():
+        methods = data["methods"]
+        if {"bo-mcmc", _DEFAULT_ARM} <= set(methods):
+            bo, ubo = methods["bo-mcmc"], methods[_DEFAULT_ARM]
+            cells.append(f"{data['label']} {num(bo['mean'])} / {num(ubo['mean'])} "
+                         f"(p = {format_p(ubo['p_vs_reference'])}, {ubo['pairs']} pairs)")
+    return "mean quality under the noise, plain BO / the library's UBO: " + "; ".join(cells) if cells else None
+
+
 def _lift_and_shake(folder: Path) -> Optional[str]:
     calibration = read_json(folder, "calibration.json")
     if calibration is None:
@@ -167,6 +181,7 @@ HEADLINES: Dict[str, Tuple[str, Callable[[Path], Optional[str]]]] = {
     "grasp_physical": ("Physical pose noise", _physical),
     "robust": ("Robust BO compared", _robust),
     "robust_extend": ("Robust BO, noise beyond the box", _robust_extend),
+    "robust_grasp_extend": ("Robust BO, 6-D grasps beyond the box", _robust_grasp_extend),
     "robust_rules": ("Integration rules, no GP", _rules),
     "lift_and_shake": ("Lift and shake, two engines", _lift_and_shake),
     "grasp_hold": ("Grasps that hold", _grasp_hold),

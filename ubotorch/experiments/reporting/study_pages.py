@@ -281,6 +281,15 @@ PAGES: Dict[str, StudyPage] = {
          "ubotorch reproduce report results/robust_extend",
          "python benchmarks/refit_floor.py --out results/robust_extend/refit_floor.json"),
         (_robust, _same_fit, _refit_floor, _boundary_pilot, _embedded("table.md", "Tables"))),
+    "robust_grasp_extend": StudyPage(
+        "Robust BO on 6-D grasps where the noise lands",
+        "The beyond study's 6-D bottle and glass poses with the input noise evaluated where it lands (a pose beyond "
+        "the parameter box is simulated): plain BO against the library's default UBO (the rule by dimension, the "
+        "continuous answer, the lengthscale floor), both slice-sampled, from the beyond study's initial designs; each "
+        "answer's mean quality over noisy grasps (what has run: `PLAN.md`).",
+        ("ubotorch reproduce robust --suite grasp-extend --runs 20 --workers 2 --out results/robust_grasp_extend",
+         "ubotorch reproduce report results/robust_grasp_extend"),
+        (_robust, _embedded("table.md", "Tables"))),
     "lift_and_shake": StudyPage(
         "Does the grasp hold? The lift-and-shake check and its referee",
         "The object rests on a table, torque-limited fingers close until they stop, the hand lifts and shakes it "

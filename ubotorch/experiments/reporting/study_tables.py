@@ -127,8 +127,8 @@ def robust_reading(summary: dict) -> List[str]:
     name = "plain BO" if reference.startswith("bo") else "the paper's UBO"
     rows = sorted(pooled["all"]["methods"].items(), key=lambda kv: kv[1]["losses"] - kv[1]["wins"])
     lines = [f"Against {name} (`{reference}`) on the same initial designs, pooled over every "
-             "(problem, run) pair (wins: a lower regret; two-sided sign test, not corrected for the many "
-             "comparisons):", "",
+             "(problem, run) pair (wins: a lower regret, or a higher mean where no regret is known; two-sided "
+             "sign test, not corrected for the many comparisons):", "",
              "| method | all: wins–losses (ties), p | d <= 3 | d >= 4 |", "|---|---|---|---|"]
     splits = [key for key in pooled if key != "all"]
     for method, entry in rows:

@@ -94,6 +94,7 @@ nav:
       - Physical pose noise: results/grasp_physical/README.md
       - Robust BO compared: results/robust/README.md
       - Robust BO where the noise lands: results/robust_extend/README.md
+      - Robust BO, 6-D grasps where the noise lands: results/robust_grasp_extend/README.md
       - Integration rules: results/robust_rules/README.md
       - Lift and shake, two engines: results/lift_and_shake/README.md
       - Grasps that hold: results/grasp_hold/README.md

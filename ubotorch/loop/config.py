@@ -115,7 +115,8 @@ class LoopConfig:
             0.12: Normal(sqrt(2) + log(d) / 2, sqrt(3)), longer lengthscales as d grows).
         lengthscale_floor: "noise" (no lengthscale shorter than the input noise's std on its
             axis, ``input_noise_std`` or the square root of ``input_covariance``'s diagonal, for a
-            covariance that depends on x its smallest over a Sobol sample of the box; the default) or "none" (lengthscales from 1e-3; every preset): the robust objective
+            covariance that depends on x its smallest over a Sobol sample of the box; the
+            default) or "none" (lengthscales from 1e-3; every preset): the robust objective
             averages away anything narrower, and a fit that reaches below it (in 4-D and up, two
             axes at 1e-3 and two at 1e2 were seen) turns the unscented outcome into noise.
 

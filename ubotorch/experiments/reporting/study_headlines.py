@@ -8,14 +8,13 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable, Dict, List, Optional, Tuple
 
+from ubotorch.experiments.studies.protocols import LIBRARY_DEFAULT_METHOD
+
 from .study_tables import format_number as num
 from .study_tables import format_p, pilot_counts, read_json
 
 __all__ = ["HEADLINES", "headline_rows"]
 
-#: The extend study's arm that is the library's default (``LoopConfig()``): the rule by dimension,
-#: the continuous answer, the lengthscale floor, slice sampling.
-_DEFAULT_ARM = "ubo-auto-cont-floor-mcmc"
 
 
 def _labels(folder: Path) -> Dict[str, str]:
@@ -99,9 +98,9 @@ def _robust_extend(folder: Path) -> Optional[str]:
         pooled = summary["pooled"]["d >= 4"]
         text = (f"at d >= 4, wins–losses against plain BO ({pooled['reference']}), pooled over problems and runs: "
                 f"{_best_counts(pooled)}")
-        default = summary.get("head_to_head", {}).get("d >= 4", {}).get(f"{_DEFAULT_ARM} vs bo-mcmc")
+        default = summary.get("head_to_head", {}).get("d >= 4", {}).get(f"{LIBRARY_DEFAULT_METHOD} vs bo-mcmc")
         if default:
-            text += (f"; the library's default ({_DEFAULT_ARM}) against bo-mcmc {default['wins']}–{default['losses']} "
+            text += (f"; the library's default ({LIBRARY_DEFAULT_METHOD}) against bo-mcmc {default['wins']}–{default['losses']} "
                      f"(p = {format_p(default['p_sign'])})")
         return text
     pilot = read_json(folder, "pilot.json")
@@ -119,8 +118,8 @@ def _robust_grasp_extend(folder: Path) -> Optional[str]:
     cells = []
     for data in summary["problems"].values():
         methods = data["methods"]
-        if {"bo-mcmc", _DEFAULT_ARM} <= set(methods):
-            bo, ubo = methods["bo-mcmc"], methods[_DEFAULT_ARM]
+        if {"bo-mcmc", LIBRARY_DEFAULT_METHOD} <= set(methods):
+            bo, ubo = methods["bo-mcmc"], methods[LIBRARY_DEFAULT_METHOD]
             cells.append(f"{data['label']} {num(bo['mean'])} / {num(ubo['mean'])} "
                          f"(p = {format_p(ubo['p_vs_reference'])}, {ubo['pairs']} pairs)")
     return "mean quality under the noise, plain BO / the library's UBO: " + "; ".join(cells) if cells else None

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Callable, Dict, List, Sequence, Tuple
 
 from . import study_tables as tables
+from ubotorch.experiments.studies.protocols import LIBRARY_DEFAULT_METHOD
 from ubotorch.loop.records import write_atomically
 
 __all__ = ["PAGES", "StudyPage", "build_page", "configure_parser", "headline_table", "main", "write_page"]
@@ -113,8 +114,8 @@ def _robust(folder: Path) -> List[str]:
 
 
 #: The extend study's comparisons of like with like: the slice-sampled arms against plain BO fitted the same way.
-_SAME_FIT = ("ubo-auto-cont-floor-mcmc vs bo-mcmc", "ubo-auto-mcmc vs bo-mcmc",
-             "ubo-auto-cont-floor-mcmc vs ubo-auto-mcmc")
+_SAME_FIT = (f"{LIBRARY_DEFAULT_METHOD} vs bo-mcmc", "ubo-auto-mcmc vs bo-mcmc",
+             f"{LIBRARY_DEFAULT_METHOD} vs ubo-auto-mcmc")
 
 
 def _same_fit(folder: Path) -> List[str]:
@@ -123,10 +124,10 @@ def _same_fit(folder: Path) -> List[str]:
     if not rows:
         return []
     return ["## The library's default against plain BO, both slice-sampled", "",
-            "`ubo-auto-cont-floor-mcmc` is `LoopConfig()` on each problem's protocol (the rule by dimension, the "
+            f"`{LIBRARY_DEFAULT_METHOD}` is `LoopConfig()` on each problem's protocol (the rule by dimension, the "
             "continuous answer, the lengthscale floor, slice sampling); per problem, against plain BO and the "
             "observed-point answer with the same fit (wins: a lower regret on the same initial design; two-sided "
-            "Wilcoxon signed-rank p on the 10 pairs, not corrected for the many comparisons):", "", *rows, ""]
+            "Wilcoxon signed-rank p on each problem's pairs, not corrected for the many comparisons):", "", *rows, ""]
 
 
 def _quality_maps(folder: Path) -> List[str]:

@@ -12,7 +12,7 @@ from typing import Any, Dict, Optional, Tuple
 
 from simulators.objects.catalog import MESH_OBJECTS, OBJECT_NAMES
 
-__all__ = ["BEYOND", "GRASP", "GRASP_EXTEND_METHODS", "GRASP_OBJECTS", "HOLD", "HOLD_OBJECTS", "PAPER_TABLE1", "PHYSICAL",
+__all__ = ["BEYOND", "GRASP", "GRASP_EXTEND_METHODS", "GRASP_OBJECTS", "HOLD", "HOLD_OBJECTS", "LIBRARY_DEFAULT_METHOD", "PAPER_TABLE1", "PHYSICAL",
            "PHYSICAL_NOISE", "Protocol", "ROBUST", "ROBUST_EXTEND", "ROBUST_GRASP_EXTEND", "ROBUST_SMOKE", "STUDIES",
            "SYNTHETIC", "Study"]
 
@@ -258,12 +258,15 @@ ROBUST_EXTEND: Dict[str, Protocol] = {
 # beyond the parameter box is simulated), from the beyond study's seeds: plain BO against the
 # library's UBO (the rule by dimension, the continuous answer, lengthscales no shorter than the
 # noise), both with slice-sampled hyperparameters as in the paper's grasp protocol.
-GRASP_EXTEND_METHODS = ("bo-mcmc", "ubo-auto-cont-floor-mcmc")
+#: The robust study's method that is ``LoopConfig()``'s default on a protocol: the rule by dimension,
+#: the continuous answer, the lengthscale floor, slice sampling.
+LIBRARY_DEFAULT_METHOD = "ubo-auto-cont-floor-mcmc"
+GRASP_EXTEND_METHODS = ("bo-mcmc", LIBRARY_DEFAULT_METHOD)
 ROBUST_GRASP_EXTEND: Dict[str, Protocol] = {
     f"{name}~extend": dataclasses.replace(BEYOND[name], label=f"{BEYOND[name].label}, noise extends",
                                           loop={**BEYOND[name].loop, **_EXTEND_LOOP}, methods=GRASP_EXTEND_METHODS,
                                           seed_problem=name)
-    for name in ("bottle~6d", "glass~6d")  # robust.GRASP_EXTEND_PROBLEMS
+    for name in ("bottle~6d", "glass~6d")
 }
 
 STUDIES: Dict[str, Study] = {

@@ -31,7 +31,9 @@ from ubotorch.test_functions import RKHS, GaussianMixture, SyntheticTestFunction
 
 from ubotorch.experiments.framework.spec import Problem
 
-__all__ = ["FUNCTIONS", "GRASP_EXTEND_PROBLEMS", "ROBUST_OPTIMA", "exact_expectation", "figures", "make_problem", "robust_measure"]
+from .protocols import ROBUST_GRASP_EXTEND
+
+__all__ = ["FUNCTIONS", "ROBUST_OPTIMA", "exact_expectation", "figures", "make_problem", "robust_measure"]
 
 #: name -> (class, label, input noise sigma on the unit cube)
 FUNCTIONS: Dict[str, Tuple[Type[SyntheticTestFunction], str, float]] = {
@@ -47,8 +49,6 @@ FUNCTIONS: Dict[str, Tuple[Type[SyntheticTestFunction], str, float]] = {
 }
 #: The grasp problem of the study (``ubotorch.experiments.studies.grasp``).
 GRASP_PROBLEM = "bottle"
-#: The beyond study's 6-D grasp problems that run as ``<name>~extend`` (``protocols.ROBUST_GRASP_EXTEND``).
-GRASP_EXTEND_PROBLEMS = ("bottle~6d", "glass~6d")
 
 #: Robust optima (unit cube, J*) of the paper's functions, by ``robust_functions.find_robust_optimum``
 #: on ``expected_value`` (tests/test_robust_functions.py recomputes them).
@@ -109,17 +109,17 @@ def make_problem(name: str) -> Problem:
         problem = grasp_problem(name)
         problem.label = f"Grasp: {problem.label}"
         return problem
-    pose, _, beyond = name.rpartition("~")
-    if pose in GRASP_EXTEND_PROBLEMS and beyond == "extend":
+    if name in ROBUST_GRASP_EXTEND:  # "<beyond problem>~extend"
         from .beyond import make_problem as beyond_problem
 
-        problem = beyond_problem(pose)  # measured by the runs' sampled robustness, under the loop's boundary
+        # Measured by the runs' sampled robustness, under the loop's boundary.
+        problem = beyond_problem(name.rpartition("~")[0])
         problem.name, problem.label = name, f"Grasp: {problem.label}, noise extends"
         return problem
     base, _, boundary = name.partition("~")
     if base not in FUNCTIONS or boundary not in ("", "extend", "clip"):
         raise ValueError(f"problem must be one of {sorted([*FUNCTIONS, GRASP_PROBLEM])}, a function's name "
-                         f"with '~extend' or '~clip', or one of {[f'{p}~extend' for p in GRASP_EXTEND_PROBLEMS]}, "
+                         f"with '~extend' or '~clip', or one of {sorted(ROBUST_GRASP_EXTEND)}, "
                          f"got {name!r}")
     cls, label, std = FUNCTIONS[base]
     boundary = boundary or "reset"

@@ -1,4 +1,5 @@
-"""The objects to grasp: the catalog (names, placements, mesh files), their shapes, bounding boxes.
+"""The objects to grasp: the catalog (names, placements, mesh files), their shapes, bounding boxes,
+and the object-independent placement rule.
 
 Names are exported lazily (PEP 562): ``import simulators.objects.catalog`` loads no trimesh.
 """
@@ -9,4 +10,5 @@ __all__, __getattr__, __dir__ = lazy_exports(__name__, {
     "catalog": ("MESH_OBJECTS", "OBJECT_NAMES", "Placement", "default_placement", "mesh_object_file"),
     "shapes": ("load_mesh", "make_object"),
     "bounding_box": ("Facet", "OrientedBoundingBox"),
+    "placement_rules": ("side_wrap_placement",),
 }, globals())

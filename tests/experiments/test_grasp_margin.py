@@ -5,7 +5,7 @@ import pytest
 
 from simulators.quality.hold_margin import HoldMarginScorer, HoldSettings
 from ubotorch.experiments.cli import main as cli_main
-from ubotorch.experiments.job.grasp_margin import cannot_hold_line, hold_record, margin_line
+from ubotorch.experiments.job.grasp_margin import cannot_hold_line, dropped_line, hold_record, margin_line
 
 SMOKE = ["--init", "3", "--iters", "1", "--robustness-samples", "2", "--map-resolution", "0", "--validate", "0",
          "--quiet"]
@@ -84,3 +84,15 @@ def test_margin_line():
     assert margin_line({**base, "alpha": 0.0, "binding_joint": None}).startswith("0 (friction cannot resist shake +z")
     assert margin_line({**base, "alpha": 100.0, "capped": True}).startswith(">= 100")
     assert margin_line({"error": "no volume"}) == "not computed" and margin_line(None) == "n/a"
+
+
+def test_dropped_line_says_when_most_trials_drop_the_answer_whatever_its_margin():
+    record = {"alpha": 15.2, "capped": False, "binding_load": "shake +x", "binding_joint": "l_hand_medium_proximal_joint",
+              "mass_kg": 0.206, "joint_torque_Nm": 0.2}
+    dropped = {"success_rate": 0.0, "held": 0, "trials": 50, "ci95": [0.0, 0.0713]}
+    line = dropped_line(dropped, record, "carton")
+    assert line.startswith("The answer does not hold the carton") and "0 of 50" in line and "0-7 %" in line
+    assert "hold margin is 15.2 (shake +x, medium_proximal)" in line
+    assert "although" not in dropped_line(dropped, None, "carton")
+    assert dropped_line({**dropped, "success_rate": 0.5, "held": 25}, record, "carton") is None
+    assert dropped_line(None, record, "carton") is None and dropped_line({"error": "no volume"}, record, "c") is None

@@ -6,7 +6,7 @@ import pytest
 from scipy import stats
 
 from ubotorch.experiments.cli import main as cli_main
-from ubotorch.experiments.reporting.report import confidence_interval, paired_tests
+from ubotorch.experiments.reporting.report import compared_methods, confidence_interval, paired_tests
 from ubotorch.experiments.framework.runs import update_experiment
 from ubotorch.experiments.framework.spec import RunSpec
 from ubotorch.experiments.studies.synthetic import figure_functions
@@ -83,6 +83,14 @@ def test_edge_cases():
     assert all(np.isnan(confidence_interval([1.0])))
     assert paired_tests([1.0, 2.0], [1.0, 2.0]) == {"wilcoxon": 1.0, "ttest": 1.0}
     assert all(np.isnan(list(paired_tests([1.0], [2.0]).values())))
+
+
+def test_compared_methods_names_plain_bo_then_ubo():
+    assert compared_methods(["ubo", "bo", "bo-mcmc"]) == ("bo", "ubo")
+    assert compared_methods({"ubo-auto-cont-floor-mcmc": 1, "bo-mcmc": 2}) == ("bo-mcmc", "ubo-auto-cont-floor-mcmc")
+    assert compared_methods(["bo-map", "bo-mcmc", "ubo-mcmc"]) is None  # which BO is ambiguous
+    assert compared_methods(["bo"]) is None
+    assert compared_methods(["botorch-exp-32", "bo-mcmc", "ubo-auto-mcmc"]) == ("bo-mcmc", "ubo-auto-mcmc")
 
 
 def test_single_run_gives_null_intervals(tmp_path):

@@ -60,6 +60,8 @@ def test_each_trial_has_its_own_draw_and_follows_the_reset_rule():
     assert np.array_equal(trial_params(x, 0.0, 7, 3), np.array(x))
     near_edge = np.array([trial_params(x, 0.5, 7, i).numpy() for i in range(50)])
     assert np.all((near_edge >= 0) & (near_edge <= 1)) and np.any(near_edge[:, 1] == 0.99)  # reset, not clipped
+    landed = np.array([trial_params(x, 0.5, 7, i, boundary="extend").numpy() for i in range(50)])
+    assert np.any(landed[:, 1] > 1) and np.any(landed < 0)  # where the noise lands
 
 
 def test_trials_resume_from_their_file_and_another_validation_is_refused(tmp_path):
@@ -79,7 +81,7 @@ def test_trials_resume_from_their_file_and_another_validation_is_refused(tmp_pat
     assert len(fresh) == 2 and JsonLines(path).read_raw()[0]["noise"] == 0.1
 
 
-def _reproduction(folder, rates):
+def _reproduction(folder, rates, loop_options=None):
     """A reproduction folder whose run ``r`` of ``method`` answers x = (rates[method][r], 0.5)."""
     runs = folder / "runs"
     runs.mkdir(parents=True)
@@ -87,7 +89,8 @@ def _reproduction(folder, rates):
         for run, x0 in enumerate(answers):
             log = JsonLines(runs / f"glass-{method}-{run:03d}.jsonl")
             spec = {"problem": "glass", "method": method, "run": run, "factory": "fake:make_problem",
-                    "input_noise_std": 0.2, "base_seed": 0}
+                    "input_noise_std": 0.2, "base_seed": 0, **({} if loop_options is None else
+                                                               {"loop_options": loop_options})}
             log.append({"type": "spec", "spec": spec})
             log.append({"type": "done", "evaluations": 10, "failed": 0, "iterations": 5, "seconds": 1.0,
                         "x_best": [x0, 0.5], "final": {"mean": 0.3, "worst": 0.1, "std": 0.1}})
@@ -134,6 +137,38 @@ def test_run_folder_mode_pairs_bo_and_ubo_by_run_and_resumes(tmp_path, fake_prob
     assert [r["params"][1] for r in bo0] == [r["params"][1] for r in ubo0]
     again = validate_runs(tmp_path, trials=8, seed=3)
     assert sum(v.calls for v in fake_problems[1:]) == 0 and again["problems"] == summary["problems"]
+
+
+def test_arms_named_otherwise_are_paired_and_tabled_by_name(tmp_path, fake_problems):
+    from ubotorch.experiments.reporting.study_tables import validation_table
+
+    rates = {"bo-mcmc": [0.45, 0.5, 0.52, 0.3], "ubo-auto-mcmc": [0.7, 0.6, 0.65, 0.8]}
+    _reproduction(tmp_path, rates)
+    summary = validate_runs(tmp_path, trials=6, seed=1)
+    entry = summary["problems"]["glass"]
+    bo = [entry["methods"]["bo-mcmc"]["runs"][r] for r in range(4)]
+    ubo = [entry["methods"]["ubo-auto-mcmc"]["runs"][r] for r in range(4)]
+    assert entry["ubo_vs_bo"]["pairs"] == 4
+    assert entry["ubo_vs_bo"]["mean_difference"] == pytest.approx(np.mean(np.subtract(ubo, bo)))
+    table = "\n".join(validation_table(summary, {}))
+    assert "BO is the arm `bo-mcmc`, UBO the arm `ubo-auto-mcmc`." in table
+    assert f"{100 * np.mean(ubo):.1f} %" in table
+
+
+def test_the_trials_follow_each_runs_boundary_model(tmp_path, fake_problems):
+    rates = {"bo-mcmc": [0.95, 0.9], "ubo-auto-mcmc": [0.97, 0.92]}
+    _reproduction(tmp_path / "extend", rates, {"boundary": "extend"})
+    _reproduction(tmp_path / "reset", rates)
+    validate_runs(tmp_path / "extend", trials=30, seed=1)
+    validate_runs(tmp_path / "reset", trials=30, seed=1)
+    extend = JsonLines(tmp_path / "extend" / "validation" / "glass-bo-mcmc-000.jsonl").read_raw()
+    reset = JsonLines(tmp_path / "reset" / "validation" / "glass-bo-mcmc-000.jsonl").read_raw()
+    assert extend[0]["boundary"] == "extend" and "boundary" not in reset[0]  # older files keep their header
+    landed = np.array([r["params"] for r in extend[1:]])
+    kept = np.array([r["params"] for r in reset[1:]])
+    assert np.any(landed > 1) and np.all((kept >= 0) & (kept <= 1))
+    inside = np.all((landed >= 0) & (landed <= 1), axis=1)
+    assert np.array_equal(landed[inside], kept[inside])  # the same draws where no coordinate left the box
 
 
 def test_run_folder_without_finished_runs_is_refused(tmp_path):

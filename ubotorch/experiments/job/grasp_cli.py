@@ -13,7 +13,7 @@ from typing import Any, Callable, Dict, List, Sequence
 
 from simulators.objects.catalog import MESH_OBJECTS, OBJECT_NAMES
 from ubotorch.experiments.cli import UsageError
-from .grasp_options import GRASP_METRICS, GraspJobOptions
+from .grasp_options import GRASP_METRICS, PLACEMENTS, GraspJobOptions
 
 __all__ = ["configure_parser", "main"]
 
@@ -28,8 +28,11 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     add("--method", choices=("ubo", "bo"), default=_DEFAULTS.method, help="UBO (safe) or plain BO (default: ubo)")
     add("--dims", type=int, default=_DEFAULTS.dims, metavar="2..6",
         help="pose parameters optimised: dx dy [dz rx ry rz] (default: 2)")
-    add("--facet", type=int, default=None, help="OBB facet 0..5 (default: the object's)")
-    add("--thumb", type=int, default=None, help="thumb direction 0..3 (default: the object's)")
+    add("--placement", default=_DEFAULTS.placement, metavar="|".join(PLACEMENTS),
+        help="where the hand goes: the object's own placement, or the side-wrap rule read off its bounding box "
+             "(palm on a side facet, thumb down, fingers across the narrowest side) (default: default)")
+    add("--facet", type=int, default=None, help="OBB facet 0..5 (default: the placement's)")
+    add("--thumb", type=int, default=None, help="thumb direction 0..3 (default: the placement's)")
     add("--init", type=int, default=_DEFAULTS.init, help=f"initial Latin-hypercube grasps (default: {_DEFAULTS.init})")
     add("--iters", type=int, default=_DEFAULTS.iters, help=f"BO iterations after them (default: {_DEFAULTS.iters})")
     add("--input-noise", type=float, default=_DEFAULTS.input_noise,
@@ -127,13 +130,15 @@ def main(args: argparse.Namespace) -> int:
     progress.close()
     failures = f", {len(summary['failed'])} failed simulation(s) scored 0" if summary["failed"] else ""
     print(f"\n{options.label}: {summary['evaluations']} grasps{failures}, {job.seconds:.0f} s\n")
-    from .grasp_margin import cannot_hold_line
+    from .grasp_margin import cannot_hold_line, dropped_line
 
     optimised = summary["job"]["metric"] == "hold-margin"  # then the best observation has the largest margin tried
     warning = cannot_hold_line(summary.get("hold_margin"), options.label,
                                summary["best_observed"].get("hold_margin") if optimised else None, summary["evaluations"])
-    if warning:
-        print(warning + "\n")
+    dropped = dropped_line(summary.get("validation"), summary.get("hold_margin"), options.label)
+    for line in (warning, dropped):
+        if line:
+            print(line + "\n")
     print(_table(summary, options.method))
     maps = ", quality_map.png" if job.landscape is not None else ""
     shaken = ", validation.jsonl, lift_and_shake.png" if job.validation_frames else ""

@@ -95,8 +95,14 @@ def build_objective(options: GraspJobOptions):
     """The job's ``GraspObjective``; a bad mesh raises ``ValueError``/``FileNotFoundError`` here."""
     from simulators import GraspObjective
 
-    return GraspObjective(options.object, dims=options.dims, facet=options.facet, thumb=options.thumb,
-                          metric=options.metric)
+    placement = None
+    if options.placement == "side-wrap":
+        from simulators.grasp.pybullet_sim import resolve_object
+        from simulators.objects.placement_rules import side_wrap_placement
+
+        placement = side_wrap_placement(resolve_object(options.object)[2])
+    return GraspObjective(options.object, dims=options.dims, placement=placement, facet=options.facet,
+                          thumb=options.thumb, metric=options.metric)
 
 
 def physical_model(options: GraspJobOptions, objective):

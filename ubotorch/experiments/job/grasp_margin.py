@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from typing import Any, Dict, List, Optional
 
-__all__ = ["cannot_hold_line", "hold_record", "margin_line"]
+__all__ = ["cannot_hold_line", "dropped_line", "hold_record", "margin_line"]
 
 
 def _scorer(objective) -> Any:
@@ -95,3 +95,23 @@ def cannot_hold_line(record: Optional[Dict[str, Any]], label: str, best_tried: O
                 "below is the most robust grasp, not a safe one.")
     return (f"The answer cannot hold the {grams:.0f} g {label} when lifted and shaken: its hold "
             f"margin is {margin_line(record)}, below 1 at {torque:g} N m per joint.")
+
+
+def dropped_line(validation: Optional[Dict[str, Any]], record: Optional[Dict[str, Any]], label: str) -> Optional[str]:
+    """The one line printed before the tables when most of the answer's lift-and-shake trials dropped it (else None).
+
+    The static margin can call a grasp firm that the lift tips out of the hand (a pinch of an edge),
+    so the trials' verdict is said first whatever the margin.
+
+    Args:
+        validation: the job's ``validation`` (``success_rate``, ``held``, ``trials``, ``ci95``), or None.
+        record: the answer's ``hold_record`` (None: the job's metric was not the hold margin).
+        label: the object's name.
+    """
+    if not validation or "error" in validation or validation["success_rate"] >= 0.5:
+        return None
+    low, high = validation["ci95"]
+    margin = (f", although its hold margin is {margin_line(record)}"
+              if record and "error" not in record and record["alpha"] >= 1.0 else "")
+    return (f"The answer does not hold the {label} when lifted and shaken: {validation['held']} of "
+            f"{validation['trials']} noisy trials held ({100 * low:.0f}-{100 * high:.0f} %, Wilson 95 %){margin}.")

@@ -19,12 +19,15 @@ _NAMED = (*OBJECT_NAMES, *MESH_OBJECTS)
 
 from ubotorch.experiments.studies.protocols import GRASP
 
-__all__ = ["DEFAULT_OBJECT", "GRASP_METRICS", "JOB_KEYS", "NOISE_COVARIANCES", "GraspJobOptions"]
+__all__ = ["DEFAULT_OBJECT", "GRASP_METRICS", "JOB_KEYS", "NOISE_COVARIANCES", "PLACEMENTS", "GraspJobOptions"]
 
 # Options that define a run: a resumed run must use the same ones (--iters may grow).
 JOB_KEYS = ("object", "method", "dims", "facet", "thumb", "init", "input_noise", "metric", "seed", "noise")
 #: How the loop uses a physical ``--noise``: its covariance at the facet centre, or per grasp.
 NOISE_COVARIANCES = ("centre", "per-point")
+#: Where the hand goes: the object's own placement, or the side-wrap rule read off its bounding box
+#: (``simulators.objects.side_wrap_placement``).
+PLACEMENTS = ("default", "side-wrap")
 #: The main job's object. Not the paper's bottle: at the hand's 0.2 N m per finger joint no grasp
 #: of the 592 g bottle resists its weight and the shake (margin 0.42, held in 0 of 10 trials),
 #: while the 88 g bunny fits the hand and its answer holds.
@@ -43,7 +46,8 @@ class GraspJobOptions:
         object: a built-in object name or a mesh file.
         method: "ubo" (safe) or "bo" (``ubotorch.loop.config.PRESETS``).
         dims: pose parameters optimised, 2..6 (dx dy [dz rx ry rz]).
-        facet, thumb: OBB facet 0..5 and thumb direction 0..3 (None: the object's default).
+        placement: "default" (the object's placement) or "side-wrap" (the rule's, ``PLACEMENTS``).
+        facet, thumb: OBB facet 0..5 and thumb direction 0..3 (None: the placement's).
         init, iters: initial Latin-hypercube grasps and BO iterations after them.
         input_noise: sigma_x of the pose error, normalised units (used when ``noise`` is None).
         noise: a physical pose-noise model, ``joints:0.5deg`` or ``palm:2mm,1deg``
@@ -67,6 +71,7 @@ class GraspJobOptions:
     object: str = DEFAULT_OBJECT
     method: str = "ubo"
     dims: int = 2
+    placement: str = PLACEMENTS[0]
     facet: Optional[int] = None
     thumb: Optional[int] = None
     init: int = _DEFAULT.loop["n_init"]
@@ -101,6 +106,8 @@ class GraspJobOptions:
         data["object"] = self.object if self.object in _NAMED else os.path.abspath(self.object)
         if self.noise is not None:
             data["noise_covariance"] = self.noise_covariance
+        if self.placement != PLACEMENTS[0]:  # named only when not the default, as jobs before it had none
+            data["placement"] = self.placement
         return data
 
     def problems(self) -> List[str]:
@@ -109,6 +116,7 @@ class GraspJobOptions:
             ("--object", self._object_problem()),
             ("--method", None if self.method in ("ubo", "bo") else "must be 'ubo' or 'bo'"),
             ("--dims", None if 2 <= self.dims <= 6 else "must be in 2..6"),
+            ("--placement", None if self.placement in PLACEMENTS else f"must be one of {', '.join(PLACEMENTS)}"),
             ("--facet", None if self.facet is None or 0 <= self.facet <= 5 else "must be in 0..5"),
             ("--thumb", None if self.thumb is None or 0 <= self.thumb <= 3 else "must be in 0..3"),
             ("--init", None if self.init >= 1 else "must be >= 1"),
@@ -168,7 +176,7 @@ class GraspJobOptions:
                 return f"holds an unreadable {job_path}"
             job = self.job()
             changed = [f"--{k.replace('_', '-')} {previous.get(k)!r} -> {job.get(k)!r}"
-                       for k in (*JOB_KEYS, "noise_covariance") if previous.get(k) != job.get(k)]
+                       for k in (*JOB_KEYS, "noise_covariance", "placement") if previous.get(k) != job.get(k)]
             if changed:
                 return f"holds a run with other options, which --resume cannot change: {', '.join(changed)}"
         return None

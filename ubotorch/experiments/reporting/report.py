@@ -33,6 +33,7 @@ from ubotorch.experiments.framework.runs import FIGURES, FinishedRun, finished_r
 from ubotorch.experiments.framework.spec import canonical_path, load_function
 
 __all__ = [
+    "compared_methods",
     "confidence_interval",
     "paired_tests",
     "summarize",
@@ -63,6 +64,21 @@ def confidence_interval(values: Sequence[float], level: float = 0.95) -> Tuple[f
         return (float(mean), float(mean))
     low, high = stats.t.interval(level, values.size - 1, loc=mean, scale=sem)
     return (float(low), float(high))
+
+
+def compared_methods(methods) -> Optional[Tuple[str, str]]:
+    """``(plain BO's arm, UBO's arm)`` among a study's method names, or ``None``.
+
+    ``("bo", "ubo")`` where both ran; otherwise the one variant ``bo-*`` and the one ``ubo-*`` (a
+    study whose arms are, say, ``bo-mcmc`` and ``ubo-auto-mcmc``; BoTorch's ``botorch-*`` arms are
+    neither).
+    """
+    names = set(methods)
+    if {"bo", "ubo"} <= names:
+        return ("bo", "ubo")
+    bo = sorted(name for name in names if name.startswith("bo-"))
+    ubo = sorted(name for name in names if name.startswith("ubo-"))
+    return (bo[0], ubo[0]) if len(bo) == 1 and len(ubo) == 1 else None
 
 
 def paired_tests(bo: Sequence[float], ubo: Sequence[float]) -> Dict[str, float]:

@@ -8,8 +8,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable, Dict, List, Optional, Tuple
 
-from ubotorch.experiments.studies.protocols import LIBRARY_DEFAULT_METHOD
+from ubotorch.experiments.studies.protocols import GRASP_EXTEND_METHODS, LIBRARY_DEFAULT_METHOD
 
+from .report import compared_methods
 from .study_tables import format_number as num
 from .study_tables import format_p, pilot_counts, read_json
 
@@ -41,10 +42,20 @@ def _grasp(folder: Path) -> Optional[str]:
     validation = read_json(folder, "validation.json")
     if means is None or validation is None:
         return means
+    return f"{means}; lifted and shaken, held BO / UBO: {_held(folder, validation)}"
+
+
+def _held_rates(entry: dict) -> str:
+    """``"62 / 60 %"``: the mean held rate of BO's and of UBO's answers of one ``validation.json`` problem."""
+    bo, ubo = (entry["methods"][m]["mean"] for m in compared_methods(entry["methods"]))
+    return f"{100 * bo:.0f} / {100 * ubo:.0f} %"
+
+
+def _held(folder: Path, validation: dict) -> str:
+    """Per problem, the mean held rate of BO's and of UBO's answers (``validation.json``)."""
     labels = _labels(folder)
-    held = "; ".join(f"{labels.get(p, p)} {100 * e['methods']['bo']['mean']:.0f} / "
-                     f"{100 * e['methods']['ubo']['mean']:.0f} %" for p, e in validation["problems"].items())
-    return f"{means}; lifted and shaken, held BO / UBO: {held}"
+    return "; ".join(f"{labels.get(problem, problem)} {_held_rates(entry)}"
+                     for problem, entry in validation["problems"].items())
 
 
 def _physical(folder: Path) -> Optional[str]:
@@ -115,14 +126,23 @@ def _robust_grasp_extend(folder: Path) -> Optional[str]:
     summary = read_json(folder, "summary.json")
     if summary is None:
         return None
+    validation = (read_json(folder, "validation.json") or {}).get("problems", {})
     cells = []
-    for data in summary["problems"].values():
+    for problem, data in summary["problems"].items():
         methods = data["methods"]
-        if {"bo-mcmc", LIBRARY_DEFAULT_METHOD} <= set(methods):
-            bo, ubo = methods["bo-mcmc"], methods[LIBRARY_DEFAULT_METHOD]
-            cells.append(f"{data['label']} {num(bo['mean'])} / {num(ubo['mean'])} "
-                         f"(p = {format_p(ubo['p_vs_reference'])}, {ubo['pairs']} pairs)")
-    return "mean quality under the noise, plain BO / the library's UBO: " + "; ".join(cells) if cells else None
+        if set(GRASP_EXTEND_METHODS) <= set(methods):
+            bo, ubo = (methods[m] for m in GRASP_EXTEND_METHODS)
+            cell = (f"{data['label']} {num(bo['mean'])} / {num(ubo['mean'])} "
+                    f"(p = {format_p(ubo['p_vs_reference'])}, {ubo['pairs']} pairs)")
+            if problem in validation:
+                held = validation[problem]
+                cell += f", held {_held_rates(held)} (p = {format_p(held['ubo_vs_bo']['wilcoxon_p'])})"
+            cells.append(cell)
+    if not cells:
+        return None
+    return ("mean quality under the noise, plain BO / the library's UBO"
+            + (", and the answers' held rate over noisy lift-and-shake trials" if validation else "")
+            + ": " + "; ".join(cells))
 
 
 def _lift_and_shake(folder: Path) -> Optional[str]:

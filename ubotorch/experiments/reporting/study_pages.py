@@ -205,6 +205,20 @@ def _metric_check(folder: Path) -> List[str]:
             *tables.metric_table(check), ""]
 
 
+def _placement_rule(folder: Path) -> List[str]:
+    sweep = tables.read_json(folder, "placement_rule.json")
+    if sweep is None:
+        return []
+    side = f"{sweep['grid']} x {sweep['grid']}"
+    return ["## Which placement can hold? One rule for every object", "",
+            f"The grasps of a {side} lattice over the middle of the facet (0.3 to 0.7 per axis), each lifted and "
+            f"shaken at its nominal pose and {sweep['trials']} times under sigma_x = {sweep['noise']:g}, on each "
+            "object's default placement (chosen per object, for the paper's metric) and on the side-wrap rule's "
+            "(`simulators.objects.side_wrap_placement`: the palm on a side facet, the thumb down, the fingers "
+            "across the narrowest side; read off the bounding box alone). The study above ran on the defaults "
+            "(`python benchmarks/placement_rule.py`):", "", *tables.placement_rule_table(sweep), ""]
+
+
 def _figures(folder: Path) -> List[str]:
     pictures = sorted(path.name for path in folder.glob("*.png"))
     return ["## Figures", "", *[line for name in pictures for line in (tables.figure(name), "")]] if pictures else []
@@ -258,8 +272,10 @@ PAGES: Dict[str, StudyPage] = {
         f"the robot's encoder noise (0.5 degrees on every arm joint, 6-DoF palm errors); {_PAIRED}.",
         ("ubotorch validate metrics --grasps 60 --trials 20 --workers 2 --out results/grasp_hold",
          "ubotorch reproduce hold --runs 10 --workers 2 --out results/grasp_hold",
-         "ubotorch validate results/grasp_hold --trials 50 --workers 2"),
-        (_metric_check, _reading, _embedded("table.md", "BO against UBO on the hold margin"), _validation)),
+         "ubotorch validate results/grasp_hold --trials 50 --workers 2",
+         "python benchmarks/placement_rule.py --workers 2 --out results/grasp_hold/placement_rule.json"),
+        (_metric_check, _reading, _embedded("table.md", "BO against UBO on the hold margin"), _validation,
+         _placement_rule)),
     "robust": StudyPage(
         "Robust BO compared",
         "Plain BO, UBO with every integration rule and BoTorch's risk-averse BO (InputPerturbation with qNEI on "
@@ -289,8 +305,9 @@ PAGES: Dict[str, StudyPage] = {
         "continuous answer, the lengthscale floor), both slice-sampled, from the beyond study's initial designs; each "
         "answer's mean quality over noisy grasps (what has run: `PLAN.md`).",
         ("ubotorch reproduce robust --suite grasp-extend --runs 20 --workers 2 --out results/robust_grasp_extend",
-         "ubotorch reproduce report results/robust_grasp_extend"),
-        (_robust, _embedded("table.md", "Tables"))),
+         "ubotorch reproduce report results/robust_grasp_extend",
+         "ubotorch validate results/robust_grasp_extend --trials 50 --workers 2"),
+        (_robust, _validation, _embedded("table.md", "Tables"))),
     "lift_and_shake": StudyPage(
         "Does the grasp hold? The lift-and-shake check and its referee",
         "The object rests on a table, torque-limited fingers close until they stop, the hand lifts and shakes it "

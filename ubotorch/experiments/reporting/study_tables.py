@@ -11,9 +11,11 @@ import statistics
 from pathlib import Path
 from typing import Any, Dict, List, Optional
 
+from .report import compared_methods
+
 __all__ = ["METRIC_COLUMNS", "bo_ubo_reading", "embed", "figure", "format_number", "format_p", "held", "metric_table",
-           "quality_map_table",
-           "read_json", "robust_optimum_table", "robust_reading", "validation_table"]
+           "placement_rule_table",
+           "quality_map_table", "read_json", "robust_optimum_table", "robust_reading", "validation_table"]
 
 #: Below this p a difference is called significant in the generated sentences (two-sided tests).
 SIGNIFICANCE = 0.05
@@ -83,14 +85,17 @@ def validation_table(validation: dict, labels: Dict[str, str]) -> List[str]:
     lines = ["| problem | held BO | held UBO | UBO − BO (paired Wilcoxon p) | static quality BO / UBO | "
              "r(held, quality) BO / UBO |", "|---|---|---|---|---|---|"]
     for problem, entry in validation["problems"].items():
-        bo, ubo, pair = entry["methods"]["bo"], entry["methods"]["ubo"], entry["ubo_vs_bo"]
+        base, robust = compared_methods(entry["methods"])
+        bo, ubo, pair = entry["methods"][base], entry["methods"][robust], entry["ubo_vs_bo"]
         correlation = " / ".join("n/a" if m["correlation"] is None else f"{m['correlation']:.2f}" for m in (bo, ubo))
         lines.append(f"| {labels.get(problem, problem)} | {held(bo['mean'])} | {held(ubo['mean'])} | "
                      f"{100 * pair['mean_difference']:+.1f} points (p = {format_p(pair['wilcoxon_p'])}) | "
                      f"{bo['static_quality_mean']:.3f} / {ubo['static_quality_mean']:.3f} | {correlation} |")
     trials = sum(m["trials"] for e in validation["problems"].values() for m in e["methods"].values())
+    arms = sorted({compared_methods(e["methods"]) for e in validation["problems"].values()} - {("bo", "ubo")})
+    named = "".join(f" BO is the arm `{base}`, UBO the arm `{robust}`." for base, robust in arms)
     lines += ["", f"{validation['trials']} noisy lift-and-shake trials per final answer, {trials:,} in all; "
-              f"{validation['test']}."]
+              f"{validation['test']}.{named}"]
     return lines
 
 
@@ -106,6 +111,18 @@ def robust_optimum_table(optimum: dict, labels: Dict[str, str]) -> List[str]:
     resolution = {entry["resolution"] for entry in optimum.values()}
     lines += ["", f"The expected quality under the input noise on a {'/'.join(map(str, sorted(resolution)))}-point "
               "grid per axis of the facet, exact on that grid (`python benchmarks/grasp_robust_optimum.py`)."]
+    return lines
+
+
+def placement_rule_table(sweep: dict) -> List[str]:
+    """The placements compared on a lattice of grasps (``placement_rule.json``): how many held."""
+    lines = ["| object | placement | facet / thumb | held at the nominal pose | held under the noise | "
+             "approach collisions |", "|---|---|---|---|---|---|"]
+    for name, entry in sweep["objects"].items():
+        for label, found in entry.items():
+            noisy = f"{found['held_noisy']} / {found['noisy_trials']} ({100 * found['held_noisy'] / found['noisy_trials']:.0f} %)"
+            lines.append(f"| {name} | {label} | {found['facet']} / {found['thumb']} | {found['held_nominal']} / "
+                         f"{found['grasps']} | {noisy} | {found['collided']} |")
     return lines
 
 

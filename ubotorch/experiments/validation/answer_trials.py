@@ -27,7 +27,7 @@ def _chunk_trials(answers: Sequence[Answer], trials: int, noise: Optional[float]
     """``{"records": {problem: {method: {run: trial records}}}, "objects", "noises", "skipped"}`` of ``answers``."""
     from simulators import make_validator
 
-    from ubotorch.experiments.framework.spec import load_problem
+    from ubotorch.experiments.framework.spec import load_problem, method_preset
 
     from .physical_trials import of_problem
     from .trials import run_trials
@@ -55,9 +55,11 @@ def _chunk_trials(answers: Sequence[Answer], trials: int, noise: Optional[float]
             sigma = float(spec["input_noise_std"] if noise is None else noise)
             key = derive_seed("validate", spec.get("seed_problem") or problem, run, spec.get("base_seed", 0), seed)
             path = Path(out) / "validation" / f"{problem}-{method}-{run:03d}.jsonl"
+            # The noise lands where the run's boundary model says (the paper's presets: "reset").
+            boundary = (spec.get("loop_options") or {}).get("boundary") or method_preset(method).boundary
             found["records"].setdefault(problem, {}).setdefault(method, {})[run] = run_trials(
                 validator, x, sigma if perturbation is None else perturbation.noise, trials, key, path, tick,
-                perturbation=perturbation)
+                perturbation=perturbation, boundary=boundary)
     finally:
         for validator in validators.values():
             if validator is not None:

@@ -27,10 +27,12 @@ class ValidationInputError(ValueError):
     """An input the validation cannot use (a result file, a run folder, a trial file of another validation)."""
 
 
-def _header(x: Sequence[float], noise: float, seed: int, protocol, engine: str = "pybullet") -> Dict[str, Any]:
+def _header(x: Sequence[float], noise: float, seed: int, protocol, engine: str = "pybullet",
+            boundary: str = "reset") -> Dict[str, Any]:
     # Through JSON once, so that it compares equal to what a file gives back; the default
-    # engine is not named, so that the files written before there were two still match.
-    extra = {} if engine == "pybullet" else {"engine": engine}
+    # engine and boundary are not named, so that the files written before there were others still match.
+    extra = {**({} if engine == "pybullet" else {"engine": engine}),
+             **({} if boundary == "reset" else {"boundary": boundary})}
     return json.loads(json.dumps({"type": "validation", "x": [float(v) for v in x], "noise": noise_record(noise),
                                   "seed": int(seed), "protocol": protocol.to_dict(), **extra}))
 
@@ -40,14 +42,19 @@ def noise_record(noise: Union[float, str]) -> Union[float, str]:
     return noise if isinstance(noise, str) else float(noise)
 
 
-def trial_params(x: Sequence[float], noise: float, seed: int, index: int) -> torch.Tensor:
-    """The parameters of trial ``index``: ``perturb(x, noise, 1, derive_seed("validate", seed, index))``."""
-    return perturb(torch.tensor(list(x), dtype=torch.float64), float(noise), 1, derive_seed("validate", seed, index))[0]
+def trial_params(x: Sequence[float], noise: float, seed: int, index: int, boundary: str = "reset") -> torch.Tensor:
+    """The parameters of trial ``index``: ``perturb(x, noise, 1, derive_seed("validate", seed, index), boundary)``.
+
+    ``boundary`` is the run's boundary model (``ubotorch.boundary``): "reset", the paper's, puts a
+    coordinate that leaves [0, 1] back; "extend" grasps where the noise lands, beyond the box.
+    """
+    return perturb(torch.tensor(list(x), dtype=torch.float64), float(noise), 1, derive_seed("validate", seed, index),
+                   boundary=boundary)[0]
 
 
 def run_trials(validator, x: Sequence[float], noise: float, trials: int, seed: int, path: Optional[PathLike] = None,
-               tick: Tick = None, restart: bool = False, perturbation: Optional[Callable] = None
-               ) -> List[Dict[str, Any]]:
+               tick: Tick = None, restart: bool = False, perturbation: Optional[Callable] = None,
+               boundary: str = "reset") -> List[Dict[str, Any]]:
     """The first ``trials`` trial records of answer ``x``; those already in ``path`` are not rerun.
 
     Args:
@@ -61,6 +68,7 @@ def run_trials(validator, x: Sequence[float], noise: float, trials: int, seed: i
         restart: a file of another validation is replaced instead of refused.
         perturbation: ``(validator, x, seed, index) -> (fields, DynamicOutcome)``, trial ``index``
             drawn from another noise (``noise`` then names it); None: :func:`trial_params`.
+        boundary: the boundary model of :func:`trial_params` (the file's header names one other than "reset").
 
     Returns:
         ``trials`` dicts: ``index``, ``params`` (or the perturbation's fields) and the ``DynamicOutcome`` fields.
@@ -68,7 +76,7 @@ def run_trials(validator, x: Sequence[float], noise: float, trials: int, seed: i
     Raises:
         ValidationInputError: ``path`` holds another validation (and not ``restart``); nothing is written then.
     """
-    header = _header(x, noise, seed, validator.protocol, getattr(validator, "engine", "pybullet"))
+    header = _header(x, noise, seed, validator.protocol, getattr(validator, "engine", "pybullet"), boundary)
     log = JsonLines(path) if path is not None else None
     done: List[Dict[str, Any]] = []
     if log is not None:
@@ -89,7 +97,7 @@ def run_trials(validator, x: Sequence[float], noise: float, trials: int, seed: i
             tick()
     for index in range(len(done), trials):
         if perturbation is None:
-            params = trial_params(x, noise, seed, index)
+            params = trial_params(x, noise, seed, index, boundary)
             fields, outcome = {"params": params.tolist()}, validator.trial(params)
         else:
             fields, outcome = perturbation(validator, x, seed, index)

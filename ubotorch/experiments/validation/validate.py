@@ -233,14 +233,14 @@ def validate_runs(folder: PathLike, trials: int, noise: Optional[float] = None, 
         ``validation.json``'s content: ``{"trials", "seed", "protocol", "problems": {problem:
         {"object", "methods": {method: {"runs": {run: success rate}, "mean", "ci95_pooled",
         "held", "trials", "correlation"}}, "ubo_vs_bo": {"pairs", "mean_difference", "wilcoxon_p"}}},
-        "skipped": {problem: why}}``.
+        "skipped": {problem: why}}``; ``ubo_vs_bo`` pairs the arms ``compared_methods`` names.
 
     Raises:
         ValidationInputError: no finished run, or a trial file of another validation.
     """
     from simulators import LiftAndShake
 
-    from ubotorch.experiments.reporting.report import paired_tests
+    from ubotorch.experiments.reporting.report import compared_methods, paired_tests
 
     from .answer_trials import answer_trials
 
@@ -270,10 +270,12 @@ def validate_runs(folder: PathLike, trials: int, noise: Optional[float] = None, 
                                         "ci95_pooled": stats["ci95"], "held": stats["held"], "trials": stats["trials"],
                                         "correlation": stats["correlation"],
                                         "static_quality_mean": stats["static_quality_mean"]}
-        if {"bo", "ubo"} <= set(methods):
-            pairs = sorted(set(methods["bo"]) & set(methods["ubo"]))
-            bo = [entry["methods"]["bo"]["runs"][r] for r in pairs]
-            ubo = [entry["methods"]["ubo"]["runs"][r] for r in pairs]
+        compared = compared_methods(methods)
+        if compared is not None:
+            base, robust = compared
+            pairs = sorted(set(methods[base]) & set(methods[robust]))
+            bo = [entry["methods"][base]["runs"][r] for r in pairs]
+            ubo = [entry["methods"][robust]["runs"][r] for r in pairs]
             p_value = paired_tests(bo, ubo)["wilcoxon"] if pairs else math.nan
             entry["ubo_vs_bo"] = {"pairs": len(pairs),
                                   "mean_difference": float(np.mean(np.subtract(ubo, bo))) if pairs else None,

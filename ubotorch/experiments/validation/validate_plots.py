@@ -8,7 +8,7 @@ import numpy as np
 
 __all__ = ["plot_validation"]
 
-_COLOURS = {"bo": "C0", "ubo": "C1"}
+_COLOURS = ("C0", "C1")  # plain BO, UBO
 
 
 def _t_half_width(values: np.ndarray) -> float:
@@ -33,6 +33,8 @@ def plot_validation(summary: Dict[str, Any], path: os.PathLike) -> None:
     """
     from matplotlib.figure import Figure
 
+    from ubotorch.experiments.reporting.report import compared_methods
+
     problems = list(summary["problems"])
     figure = Figure(figsize=(max(4.5, 1.6 * len(problems) + 1.5), 3.8), layout="constrained")
     ax = figure.subplots()
@@ -40,16 +42,13 @@ def plot_validation(summary: Dict[str, Any], path: os.PathLike) -> None:
     jitter = np.random.default_rng(0)
     for i, problem in enumerate(problems):
         entry = summary["problems"][problem]
-        for k, method in enumerate(("bo", "ubo")):
-            found = entry["methods"].get(method)
-            if not found:
-                continue
-            rates = np.array(list(found["runs"].values()), dtype=float) * 100
+        for k, method in enumerate(compared_methods(entry["methods"]) or sorted(entry["methods"])[:2]):
+            rates = np.array(list(entry["methods"][method]["runs"].values()), dtype=float) * 100
             centre = i + (k - 0.5) * width
             ax.bar(centre, rates.mean(), width * 0.9, yerr=_t_half_width(rates), capsize=3,
-                   color=_COLOURS[method], alpha=0.55, label=method.upper() if i == 0 else None)
+                   color=_COLOURS[k], alpha=0.55, label=method.upper() if i == 0 else None)
             ax.scatter(centre + jitter.uniform(-0.12, 0.12, rates.size) * width, rates, s=7,
-                       color=_COLOURS[method], edgecolors="k", linewidths=0.2, zorder=3)
+                       color=_COLOURS[k], edgecolors="k", linewidths=0.2, zorder=3)
         test = entry.get("ubo_vs_bo")
         if test and test.get("wilcoxon_p") is not None:
             ax.annotate(f"p = {test['wilcoxon_p']:.2g}", (i, 1.0), xycoords=("data", "axes fraction"),

@@ -33,7 +33,7 @@ def test_a_point_beside_a_cliff_scores_lower_when_the_noise_lands_beyond_the_edg
     assert scores["extend"]["mean"] < min(scores["clip"]["mean"], scores["reset"]["mean"]) - 0.5
     assert scores["extend"]["worst"] == -1.0 and scores["reset"]["worst"] > 0.5
     # Closed form under "extend": P(fall) = 1 - Phi(0.5) = 0.309, J = E[(u + e) 1(e <= c)] - P(fall).
-    c, p_fall = 0.5 * STD, stats.norm.sf(0.5)
+    p_fall = stats.norm.sf(0.5)
     exact = float(u) * (1 - p_fall) - STD * stats.norm.pdf(0.5) - p_fall
     assert scores["extend"]["mean"] == pytest.approx(exact, abs=4 * 1.2 / math.sqrt(20_000))
     quadrature = rf.expected_value(f, u.unsqueeze(0), STD, num_nodes=400, boundary="extend")

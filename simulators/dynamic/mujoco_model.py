@@ -137,7 +137,7 @@ def build_mujoco_world(simulator, item, protocol, joint_names: Sequence[str], fl
         joint.armature = protocol.armature
         joint.damping = np.zeros_like(np.atleast_1d(joint.damping), dtype=np.float64)  # as in PyBullet
     spec.body(root).pos = [0.0, 0.0, 0.0]
-    carrier = spec.worldbody.add_body(name="ubotorch_carrier", mocap=True)
+    spec.worldbody.add_body(name="ubotorch_carrier", mocap=True)
     weld = spec.add_equality(type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY, name1=root,
                              name2="ubotorch_carrier")
     weld.data[:11] = [0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 1]

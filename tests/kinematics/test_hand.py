@@ -5,7 +5,7 @@ import pybullet as p
 import pytest
 import torch
 
-from kinematics import FINGERS, HandKinematics, PowerGrasp
+from kinematics import HandKinematics, PowerGrasp
 
 
 @pytest.fixture(scope="module")

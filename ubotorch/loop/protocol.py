@@ -11,7 +11,6 @@ incumbent, build the record) and its ``result``.
 from __future__ import annotations
 
 import math
-import os
 import time
 from typing import Any, Callable, Iterable, List, Optional, Union
 

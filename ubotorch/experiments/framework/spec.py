@@ -16,7 +16,7 @@ from torch import Tensor
 from ubotorch.loop.config import LoopConfig
 from ubotorch.loop.seeding import derive_seed
 
-from ubotorch.experiments.loops.methods import method_names, method_preset
+from ubotorch.experiments.loops.methods import method_preset
 
 if TYPE_CHECKING:  # the framework imports no study at run time
     from ubotorch.experiments.studies.protocols import Protocol

@@ -21,10 +21,14 @@ from typing import Any, Dict, Tuple
 
 import numpy as np
 
-__all__ = ["AXES", "LiftAndShake"]
+__all__ = ["ABORT_FACTOR", "AXES", "CHECK_INTERVAL", "LIFT_FORCE_WINDOW", "LiftAndShake", "STOP_INTERVAL"]
 
 #: The world axes a shake may follow.
 AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
+#: A trial stops early once the object is this many thresholds away (it has fallen out), checked
+#: every CHECK_INTERVAL seconds; the fingers' speeds are checked every STOP_INTERVAL while closing;
+#: the lift-off force is averaged over LIFT_FORCE_WINDOW after the table lets the object go.
+ABORT_FACTOR, CHECK_INTERVAL, STOP_INTERVAL, LIFT_FORCE_WINDOW = 5.0, 0.1, 0.025, 0.1
 _MAY_BE_ZERO = ("backoff", "rest_time", "hold_time", "spinning_friction", "rolling_friction", "armature")
 _INTEGERS = ("shake_cycles", "solver_iterations")
 
@@ -109,6 +113,10 @@ class LiftAndShake:
                 raise ValueError(f"{name} must be a positive finite number, got {value!r}")
             if name in _INTEGERS and value != int(value):
                 raise ValueError(f"{name} must be an integer, got {value!r}")
+
+    def steps(self, seconds: float) -> int:
+        """The number of simulation steps closest to ``seconds`` (at least one)."""
+        return max(1, int(round(seconds / self.time_step)))
 
     @property
     def peak_lift_acceleration(self) -> float:

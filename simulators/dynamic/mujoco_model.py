@@ -28,8 +28,8 @@ _FLOAT_ROOT = ('<link name="ubotorch_world_root"/>\n<joint name="ubotorch_float"
 # Contact bits: the hand touches the object only, the table the object only.
 _HAND, _TABLE, _OBJECT = (1, 0), (2, 2), (3, 3)
 _TABLE_HALF = (0.5, 0.5, 0.01)
-# The carrier's weld: time constant two protocol steps (a stiffer one shakes the hand), critically damped.
-_WELD_DAMPING = 1.0
+# The carrier's weld: time constant 1/120 s (a stiffer one shakes the hand), critically damped.
+_WELD_TIME, _WELD_DAMPING = 1.0 / 120.0, 1.0
 # Stiffness (N m/rad) and damping (N m s/rad) of the servos that hold the preset joints.
 _PRESET_KP, _PRESET_KV = 50.0, 0.5
 
@@ -101,8 +101,7 @@ def build_mujoco_world(simulator, item, protocol, joint_names: Sequence[str], fl
         protocol: the ``LiftAndShake`` protocol (friction, torques, armature, step).
         joint_names: the 11 finger joints in ``HandKinematics`` order.
         flexion: indices of the joints the synergy closes (velocity-driven); the others are held.
-        substeps: MuJoCo steps per protocol step: at the protocol's 1/240 s the velocity servos
-            and the phalanges' contacts vibrate and no finger comes to rest.
+        substeps: MuJoCo steps per protocol step (``MuJoCoGraspValidator.substeps``).
 
     Raises:
         ValueError: MuJoCo cannot compile the URDF or a part.
@@ -141,7 +140,7 @@ def build_mujoco_world(simulator, item, protocol, joint_names: Sequence[str], fl
     weld = spec.add_equality(type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY, name1=root,
                              name2="ubotorch_carrier")
     weld.data[:11] = [0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 1]
-    weld.solref = [2.0 * protocol.time_step, _WELD_DAMPING]
+    weld.solref = [_WELD_TIME, _WELD_DAMPING]
     body = spec.worldbody.add_body(name="ubotorch_object")
     body.add_freejoint(name="ubotorch_object_free")
     body.explicitinertial = True

@@ -22,12 +22,14 @@ from scipy.spatial.transform import Rotation
 from simulators.dynamic.validator import DynamicGraspValidator
 from simulators.dynamic.outcome import DynamicOutcome, moved, picture_steps, unsimulated
 from simulators.dynamic.world import GRAVITY
+from simulators.dynamic.lift_and_shake import ABORT_FACTOR, CHECK_INTERVAL, LIFT_FORCE_WINDOW, STOP_INTERVAL
 from simulators.dynamic.mujoco_model import MuJoCoWorld, build_mujoco_world
 
 __all__ = ["MuJoCoGraspValidator"]
 
-_ABORT_FACTOR, _CHECK_EVERY, _STOP_EVERY, _LIFT_FORCE_STEPS = 5.0, 24, 6, 24
-SUBSTEPS = 4
+#: MuJoCo's own step (s): at the protocol's step (1/240 s and longer) the velocity servos and the
+#: phalanges' contacts vibrate and no finger comes to rest, so each protocol step is split.
+PHYSICS_STEP = 1.0 / 960.0
 
 
 class MuJoCoGraspValidator(DynamicGraspValidator):
@@ -38,8 +40,11 @@ class MuJoCoGraspValidator(DynamicGraspValidator):
     """
 
     engine = "mujoco"
-    #: MuJoCo steps per protocol step (``model.opt.timestep = time_step / substeps``).
-    substeps = SUBSTEPS
+
+    @property
+    def substeps(self) -> int:
+        """MuJoCo steps per protocol step (``model.opt.timestep = time_step / substeps`` <= ``PHYSICS_STEP``)."""
+        return max(1, int(round(self.protocol.time_step / PHYSICS_STEP)))
 
     def _connect(self) -> None:
         synergy = self.simulator.synergy
@@ -130,12 +135,13 @@ class MuJoCoGraspValidator(DynamicGraspValidator):
                 shoot(closed, "close")
                 mujoco.mj_step(model, data, self.substeps)
                 closed += 1
-                if closed % _STOP_EVERY == 0 and \
+                if closed % protocol.steps(STOP_INTERVAL) == 0 and \
                         np.abs(data.qvel[world.hand_dof[self._flexion]]).max() < protocol.stop_speed:
                     break
             shots = picture_steps(protocol, frames, closed)
             reference = self._relative()
             steps, rested = int(round(protocol.duration / dt)), int(round(protocol.rest_time / dt))
+            check, window = protocol.steps(CHECK_INTERVAL), protocol.steps(LIFT_FORCE_WINDOW)
             settle, slip, angle, k = math.nan, 0.0, 0.0, 0
             forces: List[np.ndarray] = []
             on_table = True
@@ -146,11 +152,11 @@ class MuJoCoGraspValidator(DynamicGraspValidator):
                     settle = moved(reference, self._relative())[0]
                 if on_table:
                     on_table = self._touching({world.table_geom})
-                if not on_table and len(forces) < _LIFT_FORCE_STEPS:
+                if not on_table and len(forces) < window:
                     forces.append(self._hand_force() / (self.mass * GRAVITY))
-                if k % _CHECK_EVERY == 0 or k == steps:
+                if k % check == 0 or k == steps:
                     slip, angle = moved(reference, self._relative())
-                    if not frames and slip > _ABORT_FACTOR * protocol.threshold:
+                    if not frames and slip > ABORT_FACTOR * protocol.threshold:
                         break
                 if k == steps:
                     break

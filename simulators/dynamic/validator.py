@@ -36,18 +36,11 @@ from simulators.dynamic.body import convex_decomposition, mass_properties
 from simulators.dynamic.outcome import DynamicOutcome, moved, picture_steps, pose_matrix, unsimulated
 from simulators.dynamic.world import (GRAVITY, ObjectBody, World, build_world, contact_force, enforce_limits,
                                       flexion_speeds, lowest_point)
-from simulators.dynamic.lift_and_shake import LiftAndShake
+from simulators.dynamic.lift_and_shake import (ABORT_FACTOR, CHECK_INTERVAL, LIFT_FORCE_WINDOW, STOP_INTERVAL,
+                                               LiftAndShake)
 
 __all__ = ["DynamicGraspValidator", "DynamicOutcome", "LiftAndShake"]
 
-# A trial stops early once the object is this many thresholds away (it has fallen out), checked
-# every _CHECK_EVERY steps (0.1 s at 1/240 s); the fingers' speeds are checked every
-# _STOP_EVERY steps while closing.
-_ABORT_FACTOR = 5.0
-_CHECK_EVERY = 24
-_STOP_EVERY = 6
-# The lift-off force is averaged over this many steps after the table lets the object go.
-_LIFT_FORCE_STEPS = 24
 
 
 class DynamicGraspValidator:
@@ -172,11 +165,11 @@ class DynamicGraspValidator:
     def _close_fingers(self, world: World, shoot) -> int:
         """Step until every flexion joint has stopped (at most ``close_time``); the steps taken."""
         protocol, cid = self.protocol, self.client
-        limit = int(round(protocol.close_time / protocol.time_step))
+        limit, every = int(round(protocol.close_time / protocol.time_step)), protocol.steps(STOP_INTERVAL)
         for k in range(limit):
             shoot(k, "close")
             self._step(world)
-            if (k + 1) % _STOP_EVERY == 0 and \
+            if (k + 1) % every == 0 and \
                     np.abs(flexion_speeds(cid, world.hand, self._flexion)).max() < protocol.stop_speed:
                 return k + 1
         return limit
@@ -216,6 +209,7 @@ class DynamicGraspValidator:
             shots = picture_steps(protocol, frames, closed)
             reference = self._relative(hand, body)
             steps, rested = int(round(protocol.duration / dt)), int(round(protocol.rest_time / dt))
+            check, window = protocol.steps(CHECK_INTERVAL), protocol.steps(LIFT_FORCE_WINDOW)
             settle, slip, angle, k = math.nan, 0.0, 0.0, 0
             forces: List[np.ndarray] = []
             on_table = True
@@ -226,11 +220,11 @@ class DynamicGraspValidator:
                     settle = moved(reference, self._relative(hand, body))[0]
                 if on_table:  # until the hand alone carries the object
                     on_table = bool(p.getContactPoints(world.table, body, physicsClientId=cid))
-                if not on_table and len(forces) < _LIFT_FORCE_STEPS:
+                if not on_table and len(forces) < window:
                     forces.append(contact_force(cid, hand, body) / (self.mass * GRAVITY))
-                if k % _CHECK_EVERY == 0 or k == steps:
+                if k % check == 0 or k == steps:
                     slip, angle = moved(reference, self._relative(hand, body))
-                    if not frames and slip > _ABORT_FACTOR * protocol.threshold:
+                    if not frames and slip > ABORT_FACTOR * protocol.threshold:
                         break  # fallen out of the hand: the rest of the trial cannot bring it back
                 if k == steps:
                     break

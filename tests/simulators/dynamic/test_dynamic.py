@@ -166,6 +166,15 @@ def test_the_protocol_motion_has_its_closed_forms():
     assert np.abs(np.diff(path, axis=0)).max() <= 2 * math.pi * f * a * protocol.time_step * 1.001
 
 
+def test_the_protocol_intervals_are_times_not_step_counts():
+    from simulators.dynamic.lift_and_shake import CHECK_INTERVAL, LIFT_FORCE_WINDOW, STOP_INTERVAL
+
+    fine, coarse = LiftAndShake(), LiftAndShake(time_step=1.0 / 160.0)
+    assert [fine.steps(t) for t in (CHECK_INTERVAL, STOP_INTERVAL, LIFT_FORCE_WINDOW)] == [24, 6, 24]
+    assert [coarse.steps(t) for t in (CHECK_INTERVAL, STOP_INTERVAL, LIFT_FORCE_WINDOW)] == [16, 4, 16]
+    assert LiftAndShake(time_step=1.0).steps(STOP_INTERVAL) == 1  # never zero steps
+
+
 @pytest.mark.parametrize("field, value", [("density", 0.0), ("threshold", -1.0), ("time_step", math.nan),
                                           ("shake_cycles", 1.5), ("joint_torque", True),
                                           ("spinning_friction", -0.001)])

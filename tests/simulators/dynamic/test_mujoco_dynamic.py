@@ -1,6 +1,7 @@
 """The MuJoCo referee of the lift and shake: the same object and hand, the same verdicts on clear
 cases (a firm glass grasp holds, no contact drops), and the cross-check command (smoke size)."""
 import json
+import types
 
 import numpy as np
 import pytest
@@ -84,3 +85,12 @@ def test_the_validate_command_runs_the_referee_and_the_calibration(tmp_path, cac
     with pytest.raises(SystemExit):
         cli_main(["validate", "calibrate", "--grasps", "0", "--out", str(tmp_path / "c.json")])
     assert "--grasps must be >= 1" in capsys.readouterr().err
+
+
+def test_mujoco_keeps_its_own_step_whatever_the_protocol_step():
+    from simulators.dynamic.mujoco_validator import PHYSICS_STEP, MuJoCoGraspValidator
+
+    for step, substeps in ((1.0 / 240.0, 4), (1.0 / 160.0, 6), (1.0 / 120.0, 8)):
+        fake = types.SimpleNamespace(protocol=LiftAndShake(time_step=step))
+        assert MuJoCoGraspValidator.substeps.fget(fake) == substeps
+        assert step / substeps == pytest.approx(PHYSICS_STEP)

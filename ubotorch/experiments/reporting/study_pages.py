@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Dict, List, Sequence, Tuple
 
+from . import grasp_physics_pages as physics
 from . import study_tables as tables
 from ubotorch.experiments.studies.protocols import LIBRARY_DEFAULT_METHOD
 from ubotorch.loop.records import write_atomically
@@ -166,59 +167,6 @@ def _refit_floor(folder: Path) -> List[str]:
             *tables.refit_floor_table(refit), ""]
 
 
-def _lift_and_shake(folder: Path) -> List[str]:
-    calibration, sweep = tables.read_json(folder, "calibration.json"), tables.read_json(folder, "sweep.json")
-    lines = []
-    if calibration is not None:
-        seconds = calibration["seconds_per_trial"]
-        lines += ["## The two engines", "",
-                  f"Held or dropped by {' and by '.join(calibration['engines'])} on the same grasps "
-                  f"({calibration['grasps_per_object']} per object, {calibration['selection']}; `calibration.json`). "
-                  "Seconds of CPU per trial: " + ", ".join(f"{k} {v:.2f}" for k, v in seconds.items()) + ".", "",
-                  *tables.engine_agreement_table(calibration), ""]
-    disagreements = tables.read_json(folder, "disagreements.json")
-    if disagreements is not None:
-        lines += ["## Where the engines disagree", "",
-                  f"{len(disagreements['strips'])} of the grasps on which the engines disagree, each trial simulated "
-                  "again in both engines with pictures at the same times from the same camera (`ubotorch validate "
-                  "strips`, `disagreements.json`): PyBullet's pictures above MuJoCo's. What the pictures show, and "
-                  "which engine's behaviour is right, is in the notes (`docs/notes/engine_disagreements.md`).", "",
-                  *tables.disagreement_table(disagreements), ""]
-    if sweep is not None:
-        lines += ["## Sweeps of the protocol", "",
-                  f"{sweep['trials']} noisy trials (sigma_x = {sweep['noise']}) of one answer per setting, the other "
-                  "constants at their defaults (`sweep.json`).", "", *tables.sweep_table(sweep), ""]
-    return lines
-
-
-def _metric_check(folder: Path) -> List[str]:
-    check = tables.read_json(folder, "metrics.json")
-    if check is None:
-        return []
-    trials = sorted({entry["trials_per_grasp"] for entry in check["objects"].values()})
-    noise = sorted({entry["noise"] for entry in check["objects"].values()})
-    return ["## Which static metric predicts holding?", "",
-            f"Each grasp's metrics at its nominal pose against its held rate over {'/'.join(map(str, trials))} noisy "
-            f"lift-and-shake trials (sigma_x = {'/'.join(map(str, noise))}): Spearman's ρ, and the AUROC of the "
-            f"metric for holding in at least {check['holds_if_held_share_at_least']:.0%} of the trials "
-            "(n/a where no grasp, or every grasp, holds; `metrics.json`, one file per object under `metrics/`).", "",
-            *tables.metric_table(check), ""]
-
-
-def _placement_rule(folder: Path) -> List[str]:
-    sweep = tables.read_json(folder, "placement_rule.json")
-    if sweep is None:
-        return []
-    side = f"{sweep['grid']} x {sweep['grid']}"
-    return ["## Which placement can hold? One rule for every object", "",
-            f"The grasps of a {side} lattice over the middle of the facet (0.3 to 0.7 per axis), each lifted and "
-            f"shaken at its nominal pose and {sweep['trials']} times under sigma_x = {sweep['noise']:g}, on each "
-            "object's default placement (chosen per object, for the paper's metric) and on the side-wrap rule's "
-            "(`simulators.objects.side_wrap_placement`: the palm on a side facet, the thumb down, the fingers "
-            "across the narrowest side; read off the bounding box alone). The study above ran on the defaults "
-            "(`python benchmarks/placement_rule.py`):", "", *tables.placement_rule_table(sweep), ""]
-
-
 def _figures(folder: Path) -> List[str]:
     pictures = sorted(path.name for path in folder.glob("*.png"))
     return ["## Figures", "", *[line for name in pictures for line in (tables.figure(name), "")]] if pictures else []
@@ -243,14 +191,14 @@ PAGES: Dict[str, StudyPage] = {
         f"grasp protocol and Simox-style quality; {_PAIRED}.",
         ("ubotorch reproduce grasp --objects bottle mug glass drill --runs 30 --workers 2 --out results/grasp",
          "ubotorch reproduce report results/grasp",
-         "ubotorch validate results/grasp --trials 50"),
+         "ubotorch validate results/grasp --trials 5 --workers 2"),
         (_reading, _embedded("table.md", "Table"), _robust_optimum, _validation, _validation_variants)),
     "grasp_beyond": StudyPage(
         "Beyond the paper: 6-D poses and objects from mesh files",
         "The grasp protocol on the full 6-D hand pose of the bottle and the glass, and on the 2-D placement of two "
         f"objects read from mesh files (a bunny and a carton, `simulators/meshes`); {_PAIRED}.",
         ("ubotorch reproduce beyond --runs 20 --workers 2 --out results/grasp_beyond",
-         "ubotorch validate results/grasp_beyond --trials 50"),
+         "ubotorch validate results/grasp_beyond --trials 5 --workers 2"),
         (_reading, _embedded("table.md", "Table"), _validation)),
     "grasp_physical": StudyPage(
         "Physical pose noise",
@@ -272,10 +220,10 @@ PAGES: Dict[str, StudyPage] = {
         f"the robot's encoder noise (0.5 degrees on every arm joint, 6-DoF palm errors); {_PAIRED}.",
         ("ubotorch validate metrics --grasps 60 --trials 20 --workers 2 --out results/grasp_hold",
          "ubotorch reproduce hold --runs 10 --workers 2 --out results/grasp_hold",
-         "ubotorch validate results/grasp_hold --trials 50 --workers 2",
+         "ubotorch validate results/grasp_hold --trials 20 --workers 2",
          "python benchmarks/placement_rule.py --workers 2 --out results/grasp_hold/placement_rule.json"),
-        (_metric_check, _reading, _embedded("table.md", "BO against UBO on the hold margin"), _validation,
-         _placement_rule)),
+        (physics.metric_check_section, _reading, _embedded("table.md", "BO against UBO on the hold margin"), _validation,
+         physics.placement_rule_section)),
     "robust": StudyPage(
         "Robust BO compared",
         "Plain BO, UBO with every integration rule and BoTorch's risk-averse BO (InputPerturbation with qNEI on "
@@ -314,8 +262,10 @@ PAGES: Dict[str, StudyPage] = {
         "(docs/lift_and_shake.md); the same trials in PyBullet and MuJoCo, and sweeps of the joint torque and the "
         "object's density on one answer.",
         ("ubotorch validate calibrate --grasps 120 --out results/lift_and_shake/calibration.json",
-         "ubotorch validate strips --grasps 8 --out results/lift_and_shake/calibration.json"),
-        (_lift_and_shake,)),
+         "ubotorch validate strips --grasps 8 --out results/lift_and_shake/calibration.json",
+         "python benchmarks/protocol_sweep.py --workers 2 --out results/lift_and_shake/sweep.json",
+         "python benchmarks/solver_settings.py --workers 2 --out results/lift_and_shake/solver_settings.json"),
+        (physics.lift_and_shake_section, physics.solver_settings_section)),
     "robust_rules": StudyPage(
         "Integration rules on the true functions",
         "Half of the robust study needs no BO run: each rule integrates the true function of every problem; its "

@@ -9,13 +9,11 @@ import json
 import re
 import statistics
 from pathlib import Path
-from typing import Any, Dict, List, Optional
+from typing import Dict, List, Optional
 
 from .report import compared_methods
 
-__all__ = ["METRIC_COLUMNS", "bo_ubo_reading", "embed", "figure", "format_number", "format_p", "held", "metric_table",
-           "placement_rule_table",
-           "quality_map_table", "read_json", "robust_optimum_table", "robust_reading", "validation_table"]
+__all__ = ["bo_ubo_reading", "embed", "figure", "format_number", "format_p", "held", "quality_map_table", "read_json", "robust_optimum_table", "robust_reading", "validation_table"]
 
 #: Below this p a difference is called significant in the generated sentences (two-sided tests).
 SIGNIFICANCE = 0.05
@@ -111,18 +109,6 @@ def robust_optimum_table(optimum: dict, labels: Dict[str, str]) -> List[str]:
     resolution = {entry["resolution"] for entry in optimum.values()}
     lines += ["", f"The expected quality under the input noise on a {'/'.join(map(str, sorted(resolution)))}-point "
               "grid per axis of the facet, exact on that grid (`python benchmarks/grasp_robust_optimum.py`)."]
-    return lines
-
-
-def placement_rule_table(sweep: dict) -> List[str]:
-    """The placements compared on a lattice of grasps (``placement_rule.json``): how many held."""
-    lines = ["| object | placement | facet / thumb | held at the nominal pose | held under the noise | "
-             "approach collisions |", "|---|---|---|---|---|---|"]
-    for name, entry in sweep["objects"].items():
-        for label, found in entry.items():
-            noisy = f"{found['held_noisy']} / {found['noisy_trials']} ({100 * found['held_noisy'] / found['noisy_trials']:.0f} %)"
-            lines.append(f"| {name} | {label} | {found['facet']} / {found['thumb']} | {found['held_nominal']} / "
-                         f"{found['grasps']} | {noisy} | {found['collided']} |")
     return lines
 
 
@@ -236,65 +222,4 @@ def refit_floor_table(refit: dict) -> List[str]:
                                  f"({format_number(max(r[f'regret_{k}'] for r in entry['per_run']), 2)})"
                                  for k in ("as_run", "refit", "floor"))
             lines.append(f"| {problem} | {method} | {entry['runs']} | {below} | {regrets} | {format_number(best, 2)} |")
-    return lines
-
-
-def engine_agreement_table(calibration: dict) -> List[str]:
-    """The engine cross-check per class and object: grasps, agreement, held by each engine, Spearman of the slips."""
-    first, second = calibration["engines"]
-    lines = [f"| grasps of | grasps | agreement | held, {first} / {second} | held by one only, {first} / {second} | "
-             "Spearman of the slips |", "|---|---|---|---|---|---|"]
-    rows = [("all", calibration), *[(f"{name} ({', '.join(e['objects'])})", e) for name, e in calibration["classes"].items()],
-            *calibration["objects"].items()]
-    for name, e in rows:
-        grasps = len(e["grasps"]) if isinstance(e["grasps"], list) else e["grasps"]  # the top level lists them
-        lines.append(f"| {name} | {grasps} | {100 * e['agreement']:.1f} % | {e['held'][first]} / {e['held'][second]} "
-                     f"| {e[f'{first}_only']} / {e[f'{second}_only']} | {format_number(e['rank_correlation'], 2)} |")
-    return lines
-
-
-def sweep_table(sweep: dict) -> List[str]:
-    """Held trials of each answer over each swept protocol field, with the median slip."""
-    lines = ["| answer | field | value | held | median slip (mm) |", "|---|---|---|---|---|"]
-    for name, answer in sweep["answers"].items():
-        for field, values in answer.items():
-            if not isinstance(values, dict) or field in ("x", "source"):
-                continue
-            for value, e in values.items():
-                lines.append(f"| {name} | {field} | {value} | {e['held']} / {e['trials']} | "
-                             f"{1000 * e['slip_median_m']:.1f} |")
-    return lines
-
-
-#: The static metrics of the metric check, in table order, with their column names.
-METRIC_COLUMNS = (("hold_margin", "hold margin"), ("ferrari_canny", "Ferrari–Canny ε"),
-                  ("simox_volume", "Simox volume"), ("force_closure", "force closure"))
-
-
-def metric_table(check: dict) -> List[str]:
-    """Per object: grasps, how many hold, and each metric's Spearman ρ / AUROC (``metrics.json``)."""
-    def cell(value: Optional[float]) -> str:
-        return "n/a" if value is None else f"{value:.2f}"
-
-    lines = ["| object | grasps | hold (held in >= half the trials) | mean held rate | "
-             + " | ".join(f"{name}: ρ / AUROC" for _, name in METRIC_COLUMNS) + " |",
-             "|---|---|---|---|" + "---|" * len(METRIC_COLUMNS)]
-    for name, entry in check["objects"].items():
-        lines.append(f"| {name} | {entry['grasps']} | {entry['holding']} | {entry['mean_held_rate']:.2f} | "
-                     + " | ".join(f"{cell(entry['spearman'][key])} / {cell(entry['auroc'][key])}"
-                                  for key, _ in METRIC_COLUMNS) + " |")
-    return lines
-
-
-def disagreement_table(disagreements: Dict[str, Any]) -> List[str]:
-    """Per strip of ``disagreements.json``: each engine's verdict of the re-run, slip and turn, and the picture."""
-    def verdict(entry: Dict[str, Any]) -> str:
-        word = "held" if entry["held"] else ("dropped" if entry["in_contact"] else "fell out")
-        return f"{word}, {1000 * entry['displacement']:.0f} mm, {entry['rotation']:.0f}°"
-
-    lines = ["| object | grasp | PyBullet | MuJoCo | as in the cross-check | strip |", "|---|---|---|---|---|---|"]
-    for strip in disagreements["strips"]:
-        same = all(strip[e]["held"] == strip["recorded"][e] for e in ("pybullet", "mujoco"))
-        lines.append(f"| {strip['object']} | {strip['index']} | {verdict(strip['pybullet'])} | "
-                     f"{verdict(strip['mujoco'])} | {'yes' if same else 'no'} | [{Path(strip['file']).name}]({strip['file']}) |")
     return lines

@@ -26,7 +26,8 @@ from typing import Any, Dict, List
 
 import numpy as np
 
-DEFAULT_SETTINGS = ("time_step=1/200", "time_step=1/160", "time_step=1/120", "solver_iterations=35")
+DEFAULT_SETTINGS = ("time_step=1/200", "time_step=1/160", "time_step=1/120", "solver_iterations=35", "rolling_friction=0",
+                    "time_step=1/160,rolling_friction=0", "time_step=1/160,solver_iterations=60,rolling_friction=0")
 LIGHT = ("glass", "mug", "bunny", "carton")
 _INTEGERS = ("solver_iterations", "shake_cycles")
 

@@ -68,3 +68,16 @@ def test_cli_prints_the_readme_table(capsys, monkeypatch):
     monkeypatch.chdir(RESULTS.parent)
     assert cli_main(["reproduce", "readme", "--table"]) == 0
     assert capsys.readouterr().out == headline_table(RESULTS)
+
+
+def test_the_solver_settings_table_follows_its_file(tmp_path):
+    shutil.copytree(RESULTS / "lift_and_shake", tmp_path / "lift_and_shake")
+    path = tmp_path / "lift_and_shake" / "solver_settings.json"
+    settings = json.loads(path.read_text())
+    label = next(iter(settings["settings"]))
+    assert f"| {label} | all |" in build_page(tmp_path / "lift_and_shake")
+    settings["settings"][label]["all"]["agreement_mujoco"] = 0.1234
+    path.write_text(json.dumps(settings))
+    assert "| 12.3 % |" in build_page(tmp_path / "lift_and_shake")
+    path.unlink()
+    assert "A faster PyBullet" not in build_page(tmp_path / "lift_and_shake")

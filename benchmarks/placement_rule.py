@@ -1,11 +1,12 @@
-"""Do grasps hold more often on the side-wrap rule's placement than on the per-object defaults?
+"""Do grasps hold more often on the side-wrap rule's placement than on the per-object defaults, and with a guarded approach?
 
 Usage: ``python benchmarks/placement_rule.py [--objects glass,mug,...] [--grid 3] [--trials 4]
 [--noise 0.03] [--workers 2] [--out out/placement_rule.json]`` (the committed run:
 ``--out results/grasp_hold/placement_rule.json``).
 
 Per object and placement (``default``: ``simulators.objects.catalog.default_placement``;
-``side-wrap``: ``simulators.objects.placement_rules.side_wrap_placement``), the grasps of a
+``side-wrap``: ``simulators.objects.placement_rules.side_wrap_placement``; each also with the
+guarded approach, ``, contact``: ``Placement.approach = "contact"``), the grasps of a
 ``grid x grid`` lattice of ``(dx, dy)`` over the facet's middle (0.3 to 0.7 per axis), each lifted
 and shaken at its nominal pose and ``trials`` times under the input noise σₓ (the validation's
 seeded draws, ``ubotorch.experiments.validation.trials.trial_params``), with the default
@@ -29,11 +30,12 @@ OBJECTS = ("glass", "mug", "bunny", "carton", "bottle", "drill")
 
 
 def _placements(name: str) -> Dict[str, Any]:
-    from simulators.grasp.pybullet_sim import resolve_object
+    from simulators.objects.resolve import resolve_object
     from simulators.objects.catalog import default_placement
     from simulators.objects.placement_rules import side_wrap_placement
 
-    return {"default": default_placement(name), "side-wrap": side_wrap_placement(resolve_object(name)[2])}
+    rules = {"default": default_placement(name), "side-wrap": side_wrap_placement(resolve_object(name)[2])}
+    return {**rules, **{f"{label}, contact": rule.override(approach="contact") for label, rule in rules.items()}}
 
 
 def sweep_object(name: str, grid: int, trials: int, noise: float) -> Dict[str, Any]:
@@ -62,7 +64,7 @@ def sweep_object(name: str, grid: int, trials: int, noise: float) -> Dict[str, A
         entry[label] = {"facet": placement.facet, "thumb": placement.thumb, "grasps": len(lattice),
                         "held_nominal": int(nominal), "held_noisy": int(noisy), "noisy_trials": len(lattice) * trials,
                         "collided": int(collided), "seconds": time.perf_counter() - started}
-        print(f"{name:7s} {label:9s} facet {placement.facet} thumb {placement.thumb}: held {nominal}/{len(lattice)} "
+        print(f"{name:7s} {label:18s} facet {placement.facet} thumb {placement.thumb}: held {nominal}/{len(lattice)} "
               f"nominal, {noisy}/{len(lattice) * trials} noisy ({collided} approach collisions)", flush=True)
     return entry
 

@@ -26,43 +26,19 @@ import trimesh
 from scipy.spatial.transform import Rotation
 
 from kinematics import FINGERS, GraspPose, HandKinematics, PowerGrasp
-from simulators.objects.bounding_box import OrientedBoundingBox
-from simulators.objects.catalog import MESH_OBJECTS, OBJECT_NAMES, Placement, default_placement, mesh_object_file
+from simulators.grasp.approach import approach_distance
 from simulators.grasp.result import Contact, GraspResult
-from simulators.objects import load_mesh, make_object
+from simulators.objects.catalog import Placement, default_placement
+from simulators.objects.resolve import resolve_object
 from simulators.quality import METRICS, GraspQuality, evaluate_grasp_quality, object_wrench_space
 
-__all__ = ["PyBulletGraspSimulator", "resolve_object"]
+__all__ = ["PyBulletGraspSimulator"]
 
 # Largest motion (m) of any finger point between two collision checks: below the thickness of
 # every phalanx (about 1 cm) and of the objects' walls plus a phalanx, so no collision is skipped.
 _STRIDE_TRAVEL = 0.006
 # Margin on the speed bound, for the collision margins PyBullet adds around convex shapes.
 _SPEED_SAFETY = 1.1
-
-
-def resolve_object(obj: Union[str, os.PathLike, trimesh.Trimesh]):
-    """Turn a name, a mesh file or a mesh into ``(name, mesh, obb)``.
-
-    Raises:
-        ValueError: unknown name, or a mesh ``simulators.objects`` rejects.
-        FileNotFoundError: a path that does not exist.
-    """
-    if isinstance(obj, trimesh.Trimesh):
-        name, mesh = "mesh", obj
-    elif isinstance(obj, str) and obj in OBJECT_NAMES:
-        name, mesh = obj, make_object(obj)
-    elif isinstance(obj, str) and obj in MESH_OBJECTS:
-        name, mesh = obj, load_mesh(mesh_object_file(obj))
-    elif isinstance(obj, (str, os.PathLike)):
-        path = os.fspath(obj)
-        if not os.path.splitext(path)[1]:
-            raise ValueError(f"object must be one of {(*OBJECT_NAMES, *MESH_OBJECTS)}, a mesh file or a trimesh.Trimesh, "
-                             f"got {obj!r}")
-        name, mesh = os.path.basename(path), load_mesh(path)
-    else:
-        raise ValueError(f"object must be a name, a mesh file or a trimesh.Trimesh, got {type(obj).__name__}")
-    return name, mesh, OrientedBoundingBox.from_mesh(mesh)
 
 
 class PyBulletGraspSimulator:
@@ -364,8 +340,33 @@ class PyBulletGraspSimulator:
         params = np.full(self.dims, np.nan) if params is None else np.asarray(params, dtype=np.float64).reshape(-1)
         return self._grasp_placed(params.copy(), pose)
 
+    def approach_pose(self, pose: np.ndarray) -> Optional[np.ndarray]:
+        """The guarded approach from ``pose`` (``simulators.grasp.approach``) along the real palm's
+        normal: the pose where the open hand touches the object, or None (no touch within the
+        travel, or no free pose behind the start). Leaves the open hand at its last check."""
+        direction = -(np.asarray(pose)[:3, :3] @ self.palm_in_base.numpy()[:3, :3])[:, 2]
+
+        def moved(s: float) -> np.ndarray:
+            out = np.array(pose, dtype=np.float64)
+            out[:3, 3] += s * direction
+            return out
+
+        def collides(s: float) -> bool:
+            self._set_hand(moved(s), self._open)
+            return self.approach_collides()
+
+        advance = approach_distance(collides)
+        return None if advance is None else moved(advance)
+
     def _grasp_placed(self, params: np.ndarray, pose: np.ndarray) -> GraspResult:
-        """Approach check, closing, contacts and quality of the hand already placed at ``pose``."""
+        """Approach, closing, contacts and quality of the hand already placed at ``pose``."""
+        if self.placement.approach == "contact":
+            approached = self.approach_pose(pose)
+            if approached is None:  # a miss holds nothing; a start it cannot back out of collided
+                self._set_hand(pose, self._open)
+                return self._result(params, pose, self._open.copy(), collided=self.approach_collides())
+            pose = approached
+            self._set_hand(pose, self._open)
         if self.approach_collides():
             return self._result(params, pose, self._open.copy(), collided=True)
         _, joints = self.close_hand()

@@ -7,8 +7,9 @@ Names are exported lazily (PEP 562): ``import simulators.objects.catalog`` loads
 from ubotorch.lazy_exports import lazy_exports
 
 __all__, __getattr__, __dir__ = lazy_exports(__name__, {
-    "catalog": ("MESH_OBJECTS", "OBJECT_NAMES", "Placement", "default_placement", "mesh_object_file"),
+    "catalog": ("APPROACHES", "MESH_OBJECTS", "OBJECT_NAMES", "Placement", "default_placement", "mesh_object_file"),
     "shapes": ("load_mesh", "make_object"),
     "bounding_box": ("Facet", "OrientedBoundingBox"),
     "placement_rules": ("side_wrap_placement",),
+    "resolve": ("resolve_object",),
 }, globals())

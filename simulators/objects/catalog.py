@@ -11,13 +11,15 @@ from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Dict, Optional
 
-__all__ = ["MESH_OBJECTS", "OBJECT_NAMES", "Placement", "default_placement", "mesh_object_file"]
+__all__ = ["APPROACHES", "MESH_OBJECTS", "OBJECT_NAMES", "Placement", "default_placement", "mesh_object_file"]
 
 #: The procedural objects ``simulators.objects.shapes.make_object`` builds (the paper's four).
 OBJECT_NAMES = ("bottle", "mug", "glass", "drill")
 #: Objects beyond the paper's, loaded from the mesh files of ``simulators/meshes`` (written by its
 #: ``make_meshes.py``: PyBullet's Stanford bunny at hand size, and a juice carton).
 MESH_OBJECTS = ("bunny", "carton")
+#: How the hand reaches its grasp pose (``Placement.approach``).
+APPROACHES = ("fixed", "contact")
 
 
 def mesh_object_file(name: str) -> Path:
@@ -64,6 +66,10 @@ class Placement:
         dz_range: half range (m) of the stand-off change ``dz`` gives, ≥ 0.
         angle_range: half range (rad) of the angles ``rx, ry, rz`` give, ≥ 0 (π/4 as in the
             authors' code).
+        approach: ``"fixed"`` (the paper's: the hand closes where the parameters put it) or
+            ``"contact"`` (from there the open hand moves along its palm normal until it touches the
+            object, ``simulators.grasp.approach``; the stand-off and ``dz`` then only set where it
+            starts).
 
     Raises:
         ValueError: naming the field that is out of range or not a number.
@@ -77,6 +83,7 @@ class Placement:
     opposition: float = 0.9
     dz_range: float = 0.02
     angle_range: float = math.pi / 4
+    approach: str = "fixed"
 
     def __post_init__(self) -> None:
         _check_int("facet", self.facet, 5)
@@ -85,6 +92,8 @@ class Placement:
             _check_float(name, getattr(self, name), non_negative=False)
         for name in ("standoff", "dz_range", "angle_range"):
             _check_float(name, getattr(self, name), non_negative=True)
+        if self.approach not in APPROACHES:
+            raise ValueError(f"approach must be one of {', '.join(APPROACHES)}, got {self.approach!r}")
 
     def override(self, **changes: Optional[float]) -> "Placement":
         """A copy with the fields given as non-``None`` keywords replaced (``None``: keep).

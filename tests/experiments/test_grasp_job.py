@@ -104,18 +104,20 @@ def test_result_reports_low_quantiles_and_force_closure(drill_run):
     (["--acquisition", "no-such-acquisition"], "--acquisition"),
     (["--plugin", "missing_plugin.py"], "--plugin"),
     (["--placement", "around"], "--placement"),
+    (["--approach", "slam"], "--approach"),
 ])
 def test_bad_option_is_one_line_naming_it_and_writes_nothing(options, flag, tmp_path, capsys):
     out = tmp_path / "out"
     line = usage_error(["grasp", *SMOKE, *options, "--out", str(out)], capsys)
     assert flag in line
-    others = {"--input-noise", "--iters", "--facet", "--object", "--acquisition", "--plugin", "--placement"} - {flag}
+    others = {"--input-noise", "--iters", "--facet", "--object", "--acquisition", "--plugin", "--placement",
+              "--approach"} - {flag}
     assert not any(other in line for other in others), "only the broken option is named"
     assert not out.exists()
 
 
-def test_the_side_wrap_placement_is_the_rules_recorded_and_kept_on_resume(mesh_file, tmp_path, capsys):
-    from simulators.grasp.pybullet_sim import resolve_object
+def test_the_side_wrap_placement_is_the_rules(mesh_file):
+    from simulators.objects.resolve import resolve_object
     from simulators.objects.placement_rules import side_wrap_placement
     from ubotorch.experiments.job.grasp_job import build_objective
     from ubotorch.experiments.job.grasp_options import GraspJobOptions
@@ -123,11 +125,24 @@ def test_the_side_wrap_placement_is_the_rules_recorded_and_kept_on_resume(mesh_f
     rule = side_wrap_placement(resolve_object(str(mesh_file))[2])
     simulator = build_objective(GraspJobOptions(object=str(mesh_file), placement="side-wrap")).simulator
     assert (simulator.facet, simulator.thumb) == (rule.facet, rule.thumb) != (0, 0)
-    out = tmp_path / "wrap"
-    args = ["grasp", "--object", str(mesh_file), "--placement", "side-wrap", *SMOKE, *NO_VALIDATION, "--out", str(out)]
+
+
+def test_the_guarded_approach_reaches_the_simulator(mesh_file):
+    from ubotorch.experiments.job.grasp_job import build_objective
+    from ubotorch.experiments.job.grasp_options import GraspJobOptions
+
+    assert build_objective(GraspJobOptions(object=str(mesh_file))).simulator.placement.approach == "fixed"
+    guarded = build_objective(GraspJobOptions(object="bottle", approach="contact")).simulator.placement
+    assert guarded == build_objective(GraspJobOptions(object="bottle")).simulator.placement.override(approach="contact")
+
+
+@pytest.mark.parametrize("flag, value", [("--placement", "side-wrap"), ("--approach", "contact")])
+def test_a_placement_option_is_recorded_and_kept_on_resume(flag, value, mesh_file, tmp_path, capsys):
+    out = tmp_path / "job"
+    args = ["grasp", "--object", str(mesh_file), flag, value, *SMOKE, *NO_VALIDATION, "--out", str(out)]
     assert cli_main(args) == 0
-    assert json.loads((out / "job.json").read_text())["placement"] == "side-wrap"
-    assert "--placement 'side-wrap' -> None" in usage_error(
+    assert json.loads((out / "job.json").read_text())[flag[2:]] == value
+    assert f"{flag} {value!r} -> None" in usage_error(
         ["grasp", "--object", str(mesh_file), *SMOKE, *NO_VALIDATION, "--out", str(out), "--resume"], capsys)
     assert cli_main([*args, "--resume"]) == 0
 

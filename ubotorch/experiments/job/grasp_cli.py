@@ -11,7 +11,7 @@ import argparse
 import sys
 from typing import Any, Callable, Dict, List, Sequence
 
-from simulators.objects.catalog import MESH_OBJECTS, OBJECT_NAMES
+from simulators.objects.catalog import APPROACHES, MESH_OBJECTS, OBJECT_NAMES
 from ubotorch.experiments.cli import UsageError
 from .grasp_options import GRASP_METRICS, PLACEMENTS, GraspJobOptions
 
@@ -31,6 +31,9 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     add("--placement", default=_DEFAULTS.placement, metavar="|".join(PLACEMENTS),
         help="where the hand goes: the object's own placement, or the side-wrap rule read off its bounding box "
              "(palm on a side facet, thumb down, fingers across the narrowest side) (default: default)")
+    add("--approach", default=_DEFAULTS.approach, metavar="|".join(APPROACHES),
+        help="how the hand reaches the pose: where the parameters put it (the paper's), or from there along "
+             "the palm normal until the open hand touches the object (default: fixed)")
     add("--facet", type=int, default=None, help="OBB facet 0..5 (default: the placement's)")
     add("--thumb", type=int, default=None, help="thumb direction 0..3 (default: the placement's)")
     add("--init", type=int, default=_DEFAULTS.init, help=f"initial Latin-hypercube grasps (default: {_DEFAULTS.init})")

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple
 
 from kinematics.noise_spec import parse_noise
-from simulators.objects.catalog import MESH_OBJECTS, OBJECT_NAMES
+from simulators.objects.catalog import APPROACHES, MESH_OBJECTS, OBJECT_NAMES
 
 _NAMED = (*OBJECT_NAMES, *MESH_OBJECTS)
 
@@ -47,6 +47,9 @@ class GraspJobOptions:
         method: "ubo" (safe) or "bo" (``ubotorch.loop.config.PRESETS``).
         dims: pose parameters optimised, 2..6 (dx dy [dz rx ry rz]).
         placement: "default" (the object's placement) or "side-wrap" (the rule's, ``PLACEMENTS``).
+        approach: "fixed" (the paper's: the hand closes where the parameters put it) or "contact"
+            (from there a guarded move along the palm normal until the open hand touches the object;
+            ``simulators.objects.catalog.APPROACHES``).
         facet, thumb: OBB facet 0..5 and thumb direction 0..3 (None: the placement's).
         init, iters: initial Latin-hypercube grasps and BO iterations after them.
         input_noise: sigma_x of the pose error, normalised units (used when ``noise`` is None).
@@ -72,6 +75,7 @@ class GraspJobOptions:
     method: str = "ubo"
     dims: int = 2
     placement: str = PLACEMENTS[0]
+    approach: str = APPROACHES[0]
     facet: Optional[int] = None
     thumb: Optional[int] = None
     init: int = _DEFAULT.loop["n_init"]
@@ -108,6 +112,8 @@ class GraspJobOptions:
             data["noise_covariance"] = self.noise_covariance
         if self.placement != PLACEMENTS[0]:  # named only when not the default, as jobs before it had none
             data["placement"] = self.placement
+        if self.approach != APPROACHES[0]:
+            data["approach"] = self.approach
         return data
 
     def problems(self) -> List[str]:
@@ -117,6 +123,7 @@ class GraspJobOptions:
             ("--method", None if self.method in ("ubo", "bo") else "must be 'ubo' or 'bo'"),
             ("--dims", None if 2 <= self.dims <= 6 else "must be in 2..6"),
             ("--placement", None if self.placement in PLACEMENTS else f"must be one of {', '.join(PLACEMENTS)}"),
+            ("--approach", None if self.approach in APPROACHES else f"must be one of {', '.join(APPROACHES)}"),
             ("--facet", None if self.facet is None or 0 <= self.facet <= 5 else "must be in 0..5"),
             ("--thumb", None if self.thumb is None or 0 <= self.thumb <= 3 else "must be in 0..3"),
             ("--init", None if self.init >= 1 else "must be >= 1"),
@@ -176,7 +183,7 @@ class GraspJobOptions:
                 return f"holds an unreadable {job_path}"
             job = self.job()
             changed = [f"--{k.replace('_', '-')} {previous.get(k)!r} -> {job.get(k)!r}"
-                       for k in (*JOB_KEYS, "noise_covariance", "placement") if previous.get(k) != job.get(k)]
+                       for k in (*JOB_KEYS, "noise_covariance", "placement", "approach") if previous.get(k) != job.get(k)]
             if changed:
                 return f"holds a run with other options, which --resume cannot change: {', '.join(changed)}"
         return None

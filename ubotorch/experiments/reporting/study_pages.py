@@ -218,7 +218,7 @@ PAGES: Dict[str, StudyPage] = {
         "noise. Then BO against UBO on the hold margin with the paper's grasp protocol (40 + 60 evaluations, "
         "sigma_x = 0.03) on each object's default placement; every answer is measured, and lifted and shaken, under "
         f"the robot's encoder noise (0.5 degrees on every arm joint, 6-DoF palm errors); {_PAIRED}.",
-        ("ubotorch validate metrics --grasps 60 --trials 20 --workers 2 --out results/grasp_hold",
+        ("ubotorch validate metrics --grasps 200 --trials 20 --workers 2 --out results/grasp_hold",
          "ubotorch reproduce hold --runs 10 --workers 2 --out results/grasp_hold",
          "ubotorch validate results/grasp_hold --trials 20 --workers 2",
          "python benchmarks/placement_rule.py --workers 2 --out results/grasp_hold/placement_rule.json"),

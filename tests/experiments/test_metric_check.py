@@ -53,8 +53,15 @@ def test_summary_gives_spearman_and_auroc_per_metric(tmp_path):
 
 def test_the_command_writes_resumes_and_refuses_other_settings(tmp_path, capsys):
     out = tmp_path / "check"
+    (out / "metrics").mkdir(parents=True)
+    earlier = JsonLines(out / "metrics" / "mug.jsonl")  # another object's check, run before
+    earlier.append({"type": "header", "trials": 2, "noise": 0.03})
+    for index, held in enumerate((0, 1, 2)):
+        earlier.append({"type": "grasp", "index": index, "held": held, "trials": 2,
+                        "metrics": {name: float(held) for name in METRIC_NAMES}})
     args = ["validate", "metrics", "--grasps", "2", "--trials", "2", "--objects", "bunny", "--quiet", "--out", str(out)]
     assert cli_main(args) == 0
+    assert json.loads((out / "metrics.json").read_text())["objects"]["mug"]["grasps"] == 3, "the mug's is kept"
     lines = JsonLines(out / "metrics" / "bunny.jsonl").read_raw()
     assert [line["type"] for line in lines] == ["header", "grasp", "grasp"]
     assert all(line["trials"] == 2 and set(line["metrics"]) == set(METRIC_NAMES) for line in lines[1:])

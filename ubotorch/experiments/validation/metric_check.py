@@ -145,6 +145,9 @@ def metric_check(out: os.PathLike, grasps: int = 60, trials: int = 20, noise: fl
                  cache_dir: Optional[os.PathLike] = None) -> Dict[str, Any]:
     """Run the check into ``out`` (``metrics/<object>.jsonl``, ``metrics.json``, a figure per object).
 
+    The summary and the figures cover every object with a file under ``out``, also those not in
+    ``objects``.
+
     Raises:
         ValueError: an unknown object, ``grasps`` or ``trials`` below 1, or a negative ``noise``.
         MetricCheckInputError: an object file of other settings (nothing is run then).
@@ -170,7 +173,8 @@ def metric_check(out: os.PathLike, grasps: int = 60, trials: int = 20, noise: fl
     else:
         for job in jobs:
             _check_object(*job)
-    summary = metric_summary(folder, objects)
+    # Every object with a file, not only those run now: a rerun of one object keeps the others' figures.
+    summary = metric_summary(folder)
     write_atomically(Path(out) / "metrics.json", json.dumps(summary, indent=1) + "\n")
     _figures(folder, Path(out), summary)
     return summary

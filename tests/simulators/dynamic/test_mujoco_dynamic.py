@@ -59,6 +59,14 @@ def test_the_cross_check_writes_both_engines_and_their_agreement(tmp_path, cache
     before = out.read_text()
     calibrate(out, grasps=2, objects=["glass"], cache_dir=cache)  # a rerun keeps what it holds
     assert json.loads(out.read_text())["grasps"] == json.loads(before)["grasps"]
+    other = {**written, "grasps": [*written["grasps"], {**written["grasps"][0], "object": "mug"}]}
+    out.write_text(json.dumps(other))
+    calibrate(out, grasps=2, objects=["glass"], cache_dir=cache)  # an object not asked for stays
+    assert [r["object"] for r in json.loads(out.read_text())["grasps"]] == ["glass", "glass", "mug"]
+    kept = out.read_text()
+    with pytest.raises(ValueError, match="other settings \\(grasps_per_object\\)"):
+        calibrate(out, grasps=3, objects=["glass"], cache_dir=cache)
+    assert out.read_text() == kept
 
 
 def test_agreement_counts_each_disagreement():

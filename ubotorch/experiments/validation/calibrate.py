@@ -6,7 +6,8 @@ grasps at evenly spaced quality ranks kept. Each runs the same lift-and-shake pr
 and in MuJoCo (``simulators.dynamic.engines``). The summary gives, overall, per class (light: glass, mug,
 bunny, carton; heavy: bottle, drill) and per object, the agreement of held / dropped, the
 counts of each disagreement, and Spearman's rank correlation of the two engines' slips. The
-JSON file is rewritten (atomically) after every object, and a rerun keeps the objects it holds.
+JSON file is rewritten (atomically) after every object; a rerun keeps every object it holds and
+refuses a file of other settings (it never replaces a cross-check with a smaller one).
 """
 from __future__ import annotations
 
@@ -91,7 +92,8 @@ def calibrate(out: os.PathLike, grasps: int = 60, objects: Optional[Sequence[str
         progress: ``(description, total) -> tick``.
 
     Raises:
-        ValueError: an unknown object, or MuJoCo not installed.
+        ValueError: an unknown object, MuJoCo not installed, or an ``out`` that holds a cross-check of
+            other settings (grasps per object, seed, protocol) or no readable one; nothing is run then.
     """
     from simulators import LiftAndShake, PyBulletGraspSimulator, make_validator
 
@@ -107,13 +109,16 @@ def calibrate(out: os.PathLike, grasps: int = 60, objects: Optional[Sequence[str
                 "selection": "4 x grasps uniform draws per object, approach collisions dropped, evenly spaced "
                              "static-quality ranks kept"}
     records: List[Dict[str, Any]] = []
-    if out.exists():
+    if out.exists():  # continue it, every object kept; never overwrite a cross-check of other settings
         try:
             previous = json.loads(out.read_text())
         except ValueError:
-            previous = {}
-        if all(previous.get(k) == v for k, v in settings.items()):
-            records = [r for r in previous.get("grasps", []) if r["object"] in objects]
+            raise ValueError(f"--out {out} is not a readable cross-check: remove it or write elsewhere") from None
+        changed = [k for k, v in settings.items() if previous.get(k) != v]
+        if changed:
+            raise ValueError(f"--out {out} holds a cross-check of other settings ({', '.join(changed)}): remove it "
+                             "or write elsewhere")
+        records = list(previous.get("grasps", []))
     done = {name for name in objects if sum(r["object"] == name for r in records) > 0}
     tick = (progress or (lambda description, total: lambda: None))("engine cross-check",
                                                                    grasps * len(set(objects) - done))

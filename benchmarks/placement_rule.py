@@ -26,7 +26,6 @@ from typing import Any, Dict
 
 import numpy as np
 
-OBJECTS = ("glass", "mug", "bunny", "carton", "bottle", "drill")
 
 
 def _placements(name: str) -> Dict[str, Any]:
@@ -70,10 +69,11 @@ def sweep_object(name: str, grid: int, trials: int, noise: float) -> Dict[str, A
 
 
 def main(argv=None) -> Dict[str, Any]:
+    from ubotorch.experiments.validation.metric_check import OBJECTS
     from ubotorch.loop.records import write_atomically
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--objects", default=",".join(OBJECTS))
+    parser.add_argument("--objects", default=",".join(OBJECTS))  # the metric check's six
     parser.add_argument("--grid", type=int, default=3)
     parser.add_argument("--trials", type=int, default=4)
     parser.add_argument("--noise", type=float, default=0.03)

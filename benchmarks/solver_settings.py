@@ -28,15 +28,13 @@ import numpy as np
 
 DEFAULT_SETTINGS = ("time_step=1/200", "time_step=1/160", "time_step=1/120", "solver_iterations=35", "rolling_friction=0",
                     "time_step=1/160,rolling_friction=0", "time_step=1/160,solver_iterations=60,rolling_friction=0")
-LIGHT = ("glass", "mug", "bunny", "carton")
-_INTEGERS = ("solver_iterations", "shake_cycles")
 
 
 def parse_setting(text: str) -> Dict[str, float]:
     """``"time_step=1/120,solver_iterations=50"`` -> ``{"time_step": 0.00833.., "solver_iterations": 50}``."""
     from simulators.dynamic.lift_and_shake import LiftAndShake
 
-    fields = {}
+    defaults, fields = LiftAndShake(), {}
     for item in filter(None, text.split(",")):
         name, sep, value = item.partition("=")
         if not sep or name not in LiftAndShake.__dataclass_fields__:
@@ -45,7 +43,9 @@ def parse_setting(text: str) -> Dict[str, float]:
             number = Fraction(value)
         except (ValueError, ZeroDivisionError):
             raise ValueError(f"--settings: {name} must be a number or a fraction, got {value!r}") from None
-        fields[name] = int(number) if number.denominator == 1 and name in _INTEGERS else float(number)
+        # An integer field takes an int (a fraction is refused by the protocol itself), as ``--protocol`` does.
+        integer = isinstance(getattr(defaults, name), int) and number.denominator == 1
+        fields[name] = int(number) if integer else float(number)
     LiftAndShake(**fields)  # a bad value is refused here, before anything runs
     return fields
 
@@ -96,6 +96,7 @@ def summarize(grasps: List[Dict[str, Any]], rows: List[Dict[str, Any]], default:
 
 
 def main(argv=None) -> Dict[str, Any]:
+    from ubotorch.experiments.validation.calibrate import CLASSES
     from ubotorch.loop.records import write_atomically
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -119,7 +120,8 @@ def main(argv=None) -> Dict[str, Any]:
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         found = dict(zip(objects, pool.map(resimulate, objects, [grasps[o] for o in objects],
                                            [args.settings] * len(objects))))
-    classes = {"light": [o for o in objects if o in LIGHT], "heavy": [o for o in objects if o not in LIGHT]}
+    light = CLASSES["light"]
+    classes = {"light": [o for o in objects if o in light], "heavy": [o for o in objects if o not in light]}
     classes["all"] = objects
     report = {"calibration": args.calibration, "engine": "pybullet", "grasps_per_object": {o: len(grasps[o]) for o in objects},
               "mujoco": "the calibration file's verdicts (not run again)", "settings": {}}

@@ -42,7 +42,6 @@ from simulators.dynamic.lift_and_shake import (ABORT_FACTOR, CHECK_INTERVAL, LIF
 __all__ = ["DynamicGraspValidator", "DynamicOutcome", "LiftAndShake"]
 
 
-
 class DynamicGraspValidator:
     """Lift-and-shake trials of the grasps of one ``PyBulletGraspSimulator`` (module docstring).
 

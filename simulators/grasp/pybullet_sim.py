@@ -53,8 +53,8 @@ class PyBulletGraspSimulator:
         metric: ``"simox"``, ``"ferrari-canny"`` or ``"hold-margin"`` (``simulators.quality``).
         placement: where the hand goes (``None``: ``default_placement`` of the object's name).
         dims: number of pose parameters, 2..6 (``kinematics.GraspPose``).
-        facet, thumb, reach, lateral, standoff, opposition, dz_range, angle_range: overrides of the
-            placement's fields (``None``: keep), see ``simulators.objects.catalog.Placement``.
+        facet, thumb, reach, lateral, standoff, opposition, dz_range, angle_range, approach: overrides
+            of the placement's fields (``None``: keep), see ``simulators.objects.catalog.Placement``.
         step: fine closing step (rad) of each finger's widest-range joint (the authors' 0.01;
             Simox's default is 0.02).
         contact_distance: largest gap (m) counted as a contact at the final pose.
@@ -69,7 +69,8 @@ class PyBulletGraspSimulator:
                  placement: Optional[Placement] = None, dims: int = 2, facet: Optional[int] = None,
                  thumb: Optional[int] = None, *, reach: Optional[float] = None, lateral: Optional[float] = None,
                  standoff: Optional[float] = None, opposition: Optional[float] = None,
-                 dz_range: Optional[float] = None, angle_range: Optional[float] = None, step: float = 0.01,
+                 dz_range: Optional[float] = None, angle_range: Optional[float] = None,
+                 approach: Optional[str] = None, step: float = 0.01,
                  contact_distance: float = 0.003, hand: Optional[HandKinematics] = None, hold_settings=None) -> None:
         if metric not in METRICS:
             raise ValueError(f"metric must be one of {', '.join(METRICS)}, got {metric!r}")
@@ -83,7 +84,7 @@ class PyBulletGraspSimulator:
         base = placement if placement is not None else default_placement(self.object_name)
         self.placement: Placement = base.override(facet=facet, thumb=thumb, reach=reach, lateral=lateral,
                                                   standoff=standoff, opposition=opposition, dz_range=dz_range,
-                                                  angle_range=angle_range)
+                                                  angle_range=angle_range, approach=approach)
         self.metric, self.dims = metric, dims
         self.step, self.contact_distance = float(step), float(contact_distance)
         self.hand = hand if hand is not None else HandKinematics()

@@ -95,19 +95,14 @@ def build_objective(options: GraspJobOptions):
     """The job's ``GraspObjective``; a bad mesh raises ``ValueError``/``FileNotFoundError`` here."""
     from simulators import GraspObjective
 
-    from simulators.objects.catalog import MESH_OBJECTS, OBJECT_NAMES, default_placement
-    from simulators.objects.resolve import resolve_object
-
     placement = None
     if options.placement == "side-wrap":
         from simulators.objects.placement_rules import side_wrap_placement
+        from simulators.objects.resolve import resolve_object
 
         placement = side_wrap_placement(resolve_object(options.object)[2])
-    if options.approach != "fixed":
-        named = options.object if options.object in (*OBJECT_NAMES, *MESH_OBJECTS) else None
-        placement = (placement or default_placement(named)).override(approach=options.approach)
     return GraspObjective(options.object, dims=options.dims, placement=placement, facet=options.facet,
-                          thumb=options.thumb, metric=options.metric)
+                          thumb=options.thumb, metric=options.metric, approach=options.approach)
 
 
 def physical_model(options: GraspJobOptions, objective):

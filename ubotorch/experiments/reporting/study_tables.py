@@ -13,7 +13,8 @@ from typing import Dict, List, Optional
 
 from .report import compared_methods
 
-__all__ = ["bo_ubo_reading", "embed", "figure", "format_number", "format_p", "held", "quality_map_table", "read_json", "robust_optimum_table", "robust_reading", "validation_table"]
+__all__ = ["bo_ubo_reading", "embed", "figure", "format_number", "format_p", "held", "quality_map_table", "read_json",
+           "robust_optimum_table", "robust_reading", "validation_table"]
 
 #: Below this p a difference is called significant in the generated sentences (two-sided tests).
 SIGNIFICANCE = 0.05

@@ -20,7 +20,6 @@ import argparse
 import json
 import time
 from concurrent.futures import ProcessPoolExecutor
-from fractions import Fraction
 from pathlib import Path
 from typing import Any, Dict, List
 
@@ -32,21 +31,13 @@ DEFAULT_SETTINGS = ("time_step=1/200", "time_step=1/160", "time_step=1/120", "so
 
 def parse_setting(text: str) -> Dict[str, float]:
     """``"time_step=1/120,solver_iterations=50"`` -> ``{"time_step": 0.00833.., "solver_iterations": 50}``."""
-    from simulators.dynamic.lift_and_shake import LiftAndShake
+    from simulators.dynamic.lift_and_shake import LiftAndShake, parse_override
 
-    defaults, fields = LiftAndShake(), {}
-    for item in filter(None, text.split(",")):
-        name, sep, value = item.partition("=")
-        if not sep or name not in LiftAndShake.__dataclass_fields__:
-            raise ValueError(f"--settings: expected FIELD=VALUE with a LiftAndShake field, got {item!r}")
-        try:
-            number = Fraction(value)
-        except (ValueError, ZeroDivisionError):
-            raise ValueError(f"--settings: {name} must be a number or a fraction, got {value!r}") from None
-        # An integer field takes an int (a fraction is refused by the protocol itself), as ``--protocol`` does.
-        integer = isinstance(getattr(defaults, name), int) and number.denominator == 1
-        fields[name] = int(number) if integer else float(number)
-    LiftAndShake(**fields)  # a bad value is refused here, before anything runs
+    try:
+        fields = dict(parse_override(item) for item in filter(None, text.split(",")))
+        LiftAndShake(**fields)  # a bad value is refused here, before anything runs
+    except ValueError as error:
+        raise ValueError(f"--settings {error}") from None
     return fields
 
 

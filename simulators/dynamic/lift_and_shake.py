@@ -17,11 +17,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from fractions import Fraction
 from typing import Any, Dict, Tuple
 
 import numpy as np
 
-__all__ = ["ABORT_FACTOR", "AXES", "CHECK_INTERVAL", "LIFT_FORCE_WINDOW", "LiftAndShake", "STOP_INTERVAL"]
+__all__ = ["ABORT_FACTOR", "AXES", "CHECK_INTERVAL", "LIFT_FORCE_WINDOW", "LiftAndShake", "STOP_INTERVAL",
+           "parse_override"]
 
 #: The world axes a shake may follow.
 AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
@@ -178,3 +180,27 @@ class LiftAndShake:
         return {**dataclasses.asdict(self), "shake_axes": list(self.shake_axes),
                 "peak_lift_acceleration": self.peak_lift_acceleration,
                 "peak_shake_acceleration": self.peak_shake_acceleration, "duration": self.duration}
+
+
+def parse_override(item: str) -> Tuple[str, Any]:
+    """``"FIELD=VALUE"`` -> ``(field, value)`` of :class:`LiftAndShake`, as the command lines take it.
+
+    A number may be a fraction (``time_step=1/160``); an integer field takes an int; ``shake_axes``
+    takes comma-separated axes (``shake_axes=x,y``). The value itself is checked by the protocol.
+
+    Raises:
+        ValueError: naming the item, when it is not FIELD=VALUE with a protocol field, or its value
+            is not a number.
+    """
+    name, sep, text = item.partition("=")
+    fields = [field.name for field in dataclasses.fields(LiftAndShake)]
+    if not sep or name not in fields or not text:
+        raise ValueError(f"{item!r}: expected FIELD=VALUE with FIELD one of {', '.join(fields)}")
+    if name == "shake_axes":
+        return name, tuple(text.split(","))
+    try:
+        number = Fraction(text)
+    except (ValueError, ZeroDivisionError):
+        raise ValueError(f"{item!r}: {name} must be a number or a fraction") from None
+    integer = name in _INTEGERS and number.denominator == 1
+    return name, int(number) if integer else float(number)

@@ -11,18 +11,11 @@ of mass in the palm frame are measured from the end of closing. Needs the ``mujo
 
 from __future__ import annotations
 
-import math
-import time
-from typing import List
-
 import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 from simulators.dynamic.validator import DynamicGraspValidator
-from simulators.dynamic.outcome import DynamicOutcome, moved, picture_steps, unsimulated
-from simulators.dynamic.world import GRAVITY
-from simulators.dynamic.lift_and_shake import ABORT_FACTOR, CHECK_INTERVAL, LIFT_FORCE_WINDOW, STOP_INTERVAL
 from simulators.dynamic.mujoco_model import MuJoCoWorld, build_mujoco_world
 
 __all__ = ["MuJoCoGraspValidator"]
@@ -64,10 +57,6 @@ class MuJoCoGraspValidator(DynamicGraspValidator):
         pose[:3, 3] = (data.xipos if com else data.xpos)[body]
         return pose
 
-    def _relative(self, hand=None, body=None) -> np.ndarray:
-        world = self.world
-        return np.linalg.inv(self._pose(world.palm)) @ self._pose(world.item, com=True)
-
     def _touching(self, geoms) -> bool:
         world, data = self.world, self.world.data
         for i in range(data.ncon):
@@ -76,25 +65,11 @@ class MuJoCoGraspValidator(DynamicGraspValidator):
                 return True
         return False
 
-    def _hand_force(self) -> np.ndarray:
-        """``(3,)`` net contact force (N, world) of the hand on the object now."""
-        world, model, data = self.world, self.world.model, self.world.data
-        total, wrench = np.zeros(3), np.zeros(6)
-        for i in range(data.ncon):
-            contact = data.contact[i]
-            g1, g2 = contact.geom1, contact.geom2
-            if g1 in world.item_geoms and g2 in world.hand_geoms:
-                sign = -1.0  # the force in the contact frame acts on geom2 (the hand) from geom1
-            elif g2 in world.item_geoms and g1 in world.hand_geoms:
-                sign = 1.0
-            else:
-                continue
-            mujoco.mj_contactForce(model, data, i, wrench)
-            # contact.frame's rows are the normal and two tangents; the normal points from geom1 to geom2.
-            total += sign * contact.frame.reshape(3, 3).T @ wrench[:3]
-        return total
+    # MuJoCo's steps of the trial (``DynamicGraspValidator.simulate`` runs them); the state is
+    # the carrier's start pose, 4 x 4.
+    _failure = "dynamic simulation (mujoco):"
 
-    def _reset(self, result) -> np.ndarray:
+    def _start(self, result) -> np.ndarray:
         """Set the start state of ``result``'s trial; the carrier's start pose (``4 x 4``)."""
         world, model, data = self.world, self.world.model, self.world.data
         mujoco.mj_resetData(model, data)
@@ -112,73 +87,54 @@ class MuJoCoGraspValidator(DynamicGraspValidator):
         mujoco.mj_forward(model, data)
         return palm
 
-    def simulate(self, result, frames: int = 0, camera=None, size: int = 320) -> DynamicOutcome:
-        """The lift-and-shake trial of a static ``GraspResult`` in MuJoCo; never raises."""
-        if frames and camera is None:
-            raise ValueError("camera must be given with frames (see simulators.dynamic.render)")
-        started, protocol, dt = time.perf_counter(), self.protocol, self.protocol.time_step
-        self.frames = []
-        if result.collided_at_approach:
-            return unsimulated(result)
+    def _step(self, palm: np.ndarray) -> None:
+        mujoco.mj_step(self.world.model, self.world.data, self.substeps)
+
+    def _flexion_speed(self, palm: np.ndarray) -> float:
+        return float(np.abs(self.world.data.qvel[self.world.hand_dof[self._flexion]]).max())
+
+    def _relative(self, palm: np.ndarray) -> np.ndarray:
+        world = self.world
+        return np.linalg.inv(self._pose(world.palm)) @ self._pose(world.item, com=True)
+
+    def _on_table(self, palm: np.ndarray) -> bool:
+        return self._touching({self.world.table_geom})
+
+    def _hand_force(self, palm: np.ndarray) -> np.ndarray:
+        """``(3,)`` net contact force (N, world) of the hand on the object now."""
         world, model, data = self.world, self.world.model, self.world.data
-        shots = picture_steps(protocol, frames)
-        renderer = _Pictures(model, camera, size) if frames else None
+        total, wrench = np.zeros(3), np.zeros(6)
+        for i in range(data.ncon):
+            contact = data.contact[i]
+            g1, g2 = contact.geom1, contact.geom2
+            if g1 in world.item_geoms and g2 in world.hand_geoms:
+                sign = -1.0  # the force in the contact frame acts on geom2 (the hand) from geom1
+            elif g2 in world.item_geoms and g1 in world.hand_geoms:
+                sign = 1.0
+            else:
+                continue
+            mujoco.mj_contactForce(model, data, i, wrench)
+            # contact.frame's rows are the normal and two tangents; the normal points from geom1 to geom2.
+            total += sign * contact.frame.reshape(3, 3).T @ wrench[:3]
+        return total
 
-        def shoot(k: int, phase: str) -> None:
-            if k in shots:
-                self.frames.append((k * dt, phase, renderer(data)))
+    def _carry(self, palm: np.ndarray, offset: np.ndarray) -> None:
+        self.world.data.mocap_pos[self.world.mocap] = palm[:3, 3] + offset
 
-        try:
-            palm = self._reset(result)
-            limit, closed = int(round(protocol.close_time / dt)), 0
-            while closed < limit:
-                shoot(closed, "close")
-                mujoco.mj_step(model, data, self.substeps)
-                closed += 1
-                if closed % protocol.steps(STOP_INTERVAL) == 0 and \
-                        np.abs(data.qvel[world.hand_dof[self._flexion]]).max() < protocol.stop_speed:
-                    break
-            shots = picture_steps(protocol, frames, closed)
-            reference = self._relative()
-            steps, rested = int(round(protocol.duration / dt)), int(round(protocol.rest_time / dt))
-            check, window = protocol.steps(CHECK_INTERVAL), protocol.steps(LIFT_FORCE_WINDOW)
-            settle, slip, angle, k = math.nan, 0.0, 0.0, 0
-            forces: List[np.ndarray] = []
-            on_table = True
-            for k in range(steps + 1):
-                if shots:
-                    shoot(closed + k, protocol.phase_at(k * dt))
-                if k == rested:
-                    settle = moved(reference, self._relative())[0]
-                if on_table:
-                    on_table = self._touching({world.table_geom})
-                if not on_table and len(forces) < window:
-                    forces.append(self._hand_force() / (self.mass * GRAVITY))
-                if k % check == 0 or k == steps:
-                    slip, angle = moved(reference, self._relative())
-                    if not frames and slip > ABORT_FACTOR * protocol.threshold:
-                        break
-                if k == steps:
-                    break
-                data.mocap_pos[world.mocap] = palm[:3, 3] + protocol.hand_offset((k + 1) * dt)
-                mujoco.mj_step(model, data, self.substeps)
-            touching = self._touching(world.hand_geoms)
-            lifted = float(data.xpos[world.palm][2] - palm[2, 3])
-        except Exception as error:  # noqa: BLE001 - a failed simulation is a failed trial
-            if renderer is not None:
-                renderer.close()
-            self._connect()
-            return unsimulated(result, error=f"dynamic simulation (mujoco): {type(error).__name__}: {error}",
-                               seconds=time.perf_counter() - started)
+    def _touching_hand(self, palm: np.ndarray) -> bool:
+        return self._touching(self.world.hand_geoms)
+
+    def _lifted(self, palm: np.ndarray) -> float:
+        return float(self.world.data.xpos[self.world.palm][2] - palm[2, 3])
+
+    def _open_camera(self, camera, size: int):
+        self._renderer = _Pictures(self.world.model, camera, size)
+        return lambda: self._renderer(self.world.data)
+
+    def _close_camera(self) -> None:
+        renderer, self._renderer = getattr(self, "_renderer", None), None
         if renderer is not None:
             renderer.close()
-        if math.isnan(settle):
-            settle = slip
-        lift_force = tuple(float(v) for v in np.mean(forces, axis=0)) if forces else None
-        return DynamicOutcome(bool(touching and slip < protocol.threshold), float(slip), float(angle), float(settle),
-                              touching, lifted, float(result.quality), bool(result.force_closure),
-                              int(result.num_contacts), seconds=time.perf_counter() - started,
-                              ended_at=(closed + k) * dt, closing_time=closed * dt, lift_force=lift_force)
 
 
 class _Pictures:

@@ -132,23 +132,6 @@ class DynamicGraspValidator:
             torques[joints] = protocol.joint_torque
         return targets, speeds, torques
 
-    def _build(self, result) -> World:
-        """A fresh world for ``result`` (``simulators.dynamic.world.build_world``)."""
-        angles = np.asarray(result.joint_angles, dtype=np.float64)
-        return build_world(self.client, self.simulator.hand.urdf_path, result.hand_pose,
-                           self.shifted(angles, -self.protocol.backoff), *self.motors(angles), self.item, self.protocol)
-
-    def _step(self, world: World) -> None:
-        """One simulation step, the finger joints kept within their limits."""
-        p.stepSimulation(physicsClientId=self.client)
-        enforce_limits(self.client, world.hand, self._all_joints, self._joint_lower, self._joint_upper)
-
-    def _relative(self, hand: int, body: int) -> np.ndarray:
-        """The object's centre-of-mass pose in the hand base's frame, ``4 x 4``."""
-        cid = self.client
-        return np.linalg.inv(pose_matrix(*p.getBasePositionAndOrientation(hand, physicsClientId=cid))) @ \
-            pose_matrix(*p.getBasePositionAndOrientation(body, physicsClientId=cid))
-
     def trial(self, params) -> DynamicOutcome:
         """The static grasp at normalised ``params``, then its lift-and-shake trial; never raises."""
         started = time.perf_counter()
@@ -161,18 +144,8 @@ class DynamicGraspValidator:
                                seconds=time.perf_counter() - started)
         return dataclasses.replace(self.simulate(result), seconds=time.perf_counter() - started)
 
-    def _close_fingers(self, world: World, shoot) -> int:
-        """Step until every flexion joint has stopped (at most ``close_time``); the steps taken."""
-        protocol, cid = self.protocol, self.client
-        limit, every = int(round(protocol.close_time / protocol.time_step)), protocol.steps(STOP_INTERVAL)
-        for k in range(limit):
-            shoot(k, "close")
-            self._step(world)
-            if (k + 1) % every == 0 and \
-                    np.abs(flexion_speeds(cid, world.hand, self._flexion)).max() < protocol.stop_speed:
-                return k + 1
-        return limit
-
+    # ----------------------------------------------------------------------------------------
+    # the trial, for every engine: a subclass supplies the engine's steps (the hooks below)
     def simulate(self, result, frames: int = 0, camera=None, size: int = 320) -> DynamicOutcome:
         """The lift-and-shake trial of a static ``GraspResult``; never raises.
 
@@ -192,21 +165,18 @@ class DynamicGraspValidator:
         self.frames = []
         if result.collided_at_approach:
             return unsimulated(result)
-        cid = self.client
         shots = picture_steps(protocol, frames)
+        picture = self._open_camera(camera, size) if frames else None
 
         def shoot(k: int, phase: str) -> None:
             if k in shots:
-                self.frames.append((k * dt, phase, self._picture(camera, size)))
+                self.frames.append((k * dt, phase, picture()))
 
         try:
-            world = self._build(result)
-            hand, body = world.hand, world.body
-            origin, orientation = p.getBasePositionAndOrientation(hand, physicsClientId=cid)
-            origin = np.asarray(origin)
-            closed = self._close_fingers(world, shoot)
+            state = self._start(result)
+            closed = self._close_fingers(state, shoot)
             shots = picture_steps(protocol, frames, closed)
-            reference = self._relative(hand, body)
+            reference = self._relative(state)
             steps, rested = int(round(protocol.duration / dt)), int(round(protocol.rest_time / dt))
             check, window = protocol.steps(CHECK_INTERVAL), protocol.steps(LIFT_FORCE_WINDOW)
             settle, slip, angle, k = math.nan, 0.0, 0.0, 0
@@ -216,28 +186,27 @@ class DynamicGraspValidator:
                 if shots:
                     shoot(closed + k, protocol.phase_at(k * dt))
                 if k == rested:
-                    settle = moved(reference, self._relative(hand, body))[0]
+                    settle = moved(reference, self._relative(state))[0]
                 if on_table:  # until the hand alone carries the object
-                    on_table = bool(p.getContactPoints(world.table, body, physicsClientId=cid))
+                    on_table = self._on_table(state)
                 if not on_table and len(forces) < window:
-                    forces.append(contact_force(cid, hand, body) / (self.mass * GRAVITY))
+                    forces.append(self._hand_force(state) / (self.mass * GRAVITY))
                 if k % check == 0 or k == steps:
-                    slip, angle = moved(reference, self._relative(hand, body))
+                    slip, angle = moved(reference, self._relative(state))
                     if not frames and slip > ABORT_FACTOR * protocol.threshold:
                         break  # fallen out of the hand: the rest of the trial cannot bring it back
                 if k == steps:
                     break
-                pivot = origin + protocol.hand_offset((k + 1) * dt)
-                p.changeConstraint(world.carrier, pivot.tolist(), jointChildFrameOrientation=orientation,
-                                   maxForce=protocol.hand_force, physicsClientId=cid)
-                self._step(world)
-            touching = bool(p.getContactPoints(hand, body, physicsClientId=cid))
-            lifted = p.getBasePositionAndOrientation(hand, physicsClientId=cid)[0][2] - origin[2]
+                self._carry(state, protocol.hand_offset((k + 1) * dt))
+                self._step(state)
+            touching, lifted = self._touching_hand(state), self._lifted(state)
         except Exception as error:  # noqa: BLE001 - a failed simulation is a failed trial
             with contextlib.suppress(Exception):
-                self._connect()  # the next trial gets a working client
-            return unsimulated(result, error=f"dynamic simulation: {type(error).__name__}: {error}",
+                self._close_camera()
+                self._connect()  # the next trial gets a working engine
+            return unsimulated(result, error=f"{self._failure} {type(error).__name__}: {error}",
                                seconds=time.perf_counter() - started)
+        self._close_camera()
         if math.isnan(settle):
             settle = slip  # stopped while resting: it fell out before the lift
         lift_force = tuple(float(v) for v in np.mean(forces, axis=0)) if forces else None
@@ -245,6 +214,71 @@ class DynamicGraspValidator:
                               touching, float(lifted), float(result.quality), bool(result.force_closure),
                               int(result.num_contacts), seconds=time.perf_counter() - started,
                               ended_at=(closed + k) * dt, closing_time=closed * dt, lift_force=lift_force)
+
+    def _close_fingers(self, state, shoot) -> int:
+        """Step until every flexion joint has stopped (at most ``close_time``); the steps taken."""
+        protocol = self.protocol
+        limit, every = int(round(protocol.close_time / protocol.time_step)), protocol.steps(STOP_INTERVAL)
+        for k in range(limit):
+            shoot(k, "close")
+            self._step(state)
+            if (k + 1) % every == 0 and self._flexion_speed(state) < protocol.stop_speed:
+                return k + 1
+        return limit
+
+    # ----------------------------------------------------------------------------------------
+    # PyBullet's steps of the trial (MuJoCoGraspValidator has its own)
+    _failure = "dynamic simulation:"
+
+    def _build(self, result) -> World:
+        """A fresh world for ``result`` (``simulators.dynamic.world.build_world``)."""
+        angles = np.asarray(result.joint_angles, dtype=np.float64)
+        return build_world(self.client, self.simulator.hand.urdf_path, result.hand_pose,
+                           self.shifted(angles, -self.protocol.backoff), *self.motors(angles), self.item, self.protocol)
+
+    def _start(self, result) -> World:
+        """The trial's world, its carrier's start pose kept for :meth:`_carry`."""
+        world = self._build(result)
+        origin, self._orientation = p.getBasePositionAndOrientation(world.hand, physicsClientId=self.client)
+        self._origin = np.asarray(origin)
+        return world
+
+    def _step(self, world: World) -> None:
+        """One simulation step, the finger joints kept within their limits."""
+        p.stepSimulation(physicsClientId=self.client)
+        enforce_limits(self.client, world.hand, self._all_joints, self._joint_lower, self._joint_upper)
+
+    def _flexion_speed(self, world: World) -> float:
+        return float(np.abs(flexion_speeds(self.client, world.hand, self._flexion)).max())
+
+    def _relative(self, world: World) -> np.ndarray:
+        """The object's centre-of-mass pose in the hand base's frame, ``4 x 4``."""
+        cid = self.client
+        return np.linalg.inv(pose_matrix(*p.getBasePositionAndOrientation(world.hand, physicsClientId=cid))) @ \
+            pose_matrix(*p.getBasePositionAndOrientation(world.body, physicsClientId=cid))
+
+    def _on_table(self, world: World) -> bool:
+        return bool(p.getContactPoints(world.table, world.body, physicsClientId=self.client))
+
+    def _hand_force(self, world: World) -> np.ndarray:
+        return contact_force(self.client, world.hand, world.body)
+
+    def _carry(self, world: World, offset: np.ndarray) -> None:
+        p.changeConstraint(world.carrier, (self._origin + offset).tolist(), jointChildFrameOrientation=self._orientation,
+                           maxForce=self.protocol.hand_force, physicsClientId=self.client)
+
+    def _touching_hand(self, world: World) -> bool:
+        return bool(p.getContactPoints(world.hand, world.body, physicsClientId=self.client))
+
+    def _lifted(self, world: World) -> float:
+        return p.getBasePositionAndOrientation(world.hand, physicsClientId=self.client)[0][2] - self._origin[2]
+
+    def _open_camera(self, camera, size: int):
+        """A callable taking a picture of the world now (``size x size x 3`` uint8)."""
+        return lambda: self._picture(camera, size)
+
+    def _close_camera(self) -> None:
+        """Release what :meth:`_open_camera` opened (nothing in PyBullet)."""
 
     def _picture(self, camera, size: int) -> np.ndarray:
         """A TinyRenderer picture of the world now, ``size x size x 3`` uint8."""

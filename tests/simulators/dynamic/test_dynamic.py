@@ -14,6 +14,7 @@ import simulators.dynamic.validator as dynamic
 import simulators.dynamic.body as dynamic_body
 from simulators.dynamic.validator import DynamicGraspValidator, LiftAndShake
 from simulators.dynamic.outcome import unsimulated
+from simulators.dynamic.lift_and_shake import parse_override
 from simulators.dynamic.body import convex_decomposition, mass_properties
 from simulators.dynamic.render import render_lift_and_shake
 
@@ -183,6 +184,18 @@ def test_a_bad_protocol_value_names_its_field(field, value):
         LiftAndShake(**{field: value})
     with pytest.raises(ValueError, match="shake_axes"):
         LiftAndShake(shake_axes=("x", "w"))
+
+
+def test_an_override_is_parsed_as_its_field_wants():
+    assert parse_override("time_step=1/160") == ("time_step", 1 / 160)
+    name, value = parse_override("solver_iterations=60")
+    assert (name, value) == ("solver_iterations", 60) and isinstance(value, int)
+    assert parse_override("shake_axes=x,y") == ("shake_axes", ("x", "y"))
+    assert parse_override("solver_iterations=2.5") == ("solver_iterations", 2.5)  # refused by the protocol
+    for bad, message in (("grip=3", "FIELD one of density"), ("time_step", "FIELD=VALUE"),
+                         ("density=heavy", "density must be a number"), ("time_step=1/0", "time_step must")):
+        with pytest.raises(ValueError, match=message):
+            parse_override(bad)
 
 
 def test_the_strip_shows_the_trial(glass, cache, tmp_path):

@@ -54,26 +54,12 @@ def _protocol(overrides: List[str]):
     """``LiftAndShake`` with the ``FIELD=VALUE`` overrides (None: none given), or a message naming the bad one."""
     if not overrides:
         return None, None
-    import dataclasses
+    from simulators.dynamic.lift_and_shake import LiftAndShake, parse_override
 
-    from simulators.dynamic.validator import LiftAndShake
-
-    fields = {field.name: field for field in dataclasses.fields(LiftAndShake)}
-    changes: Dict[str, Any] = {}
-    for item in overrides:
-        name, _, text = item.partition("=")
-        if name not in fields or not text:
-            return None, f"--protocol {item!r}: expected FIELD=VALUE with FIELD one of {', '.join(fields)}"
-        default = getattr(LiftAndShake(), name)
-        try:
-            changes[name] = (tuple(text.split(",")) if isinstance(default, tuple)
-                             else int(text) if isinstance(default, int) else float(text))
-        except ValueError:
-            return None, f"--protocol {item!r}: {name} must be a number"
     try:
-        return LiftAndShake(**changes), None
+        return LiftAndShake(**dict(parse_override(item) for item in overrides)), None
     except ValueError as error:
-        return None, f"--protocol: {error}"
+        return None, f"--protocol {error}"
 
 
 def _kind(path: Path) -> Tuple[Optional[str], Optional[Path], Optional[str]]:

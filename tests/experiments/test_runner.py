@@ -101,7 +101,13 @@ def test_a_failed_run_does_not_stop_the_others(tmp_path):
     # The last iteration is measured with its own, larger sample.
     final = [r for r in read_jsonl(tmp_path / "runs" / "rkhs-bo-000.jsonl") if r["type"] == "robustness"]
     assert [(r["iteration"], r["samples"]) for r in final] == [(0, 20)]
-    assert json.loads((tmp_path / "experiment.json").read_text())["sessions"][-1]["failed"] == 1
+    session = json.loads((tmp_path / "experiment.json").read_text())["sessions"][-1]
+    assert session["failed"] == 1
+    # The versions that decide the last digits are recorded with the session.
+    import scipy
+    import torch
+
+    assert session["libraries"]["scipy"] == scipy.__version__ and session["libraries"]["torch"] == torch.__version__
 
 
 def test_a_dying_worker_fails_its_own_run_only(tmp_path):

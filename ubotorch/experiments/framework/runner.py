@@ -18,7 +18,7 @@ from tqdm.auto import tqdm
 
 from .pool import run_pool, run_ray
 from .run import RunInProgressError, run_one, run_safely
-from .runs import update_experiment
+from .runs import library_versions, update_experiment
 from .spec import RunSpec, load_problem
 
 __all__ = ["RunInProgressError", "run_one", "run_all"]  # run_one, RunInProgressError: from .run
@@ -64,7 +64,7 @@ def run_all(
     update_experiment(out_dir, {s.problem: _label(s) for s in specs})
 
     outcomes: Dict[str, Dict[str, Any]] = {}
-    started = time.time()
+    started, libraries = time.time(), library_versions()
     run_bar = tqdm(total=len(specs), desc="runs", unit="run", disable=not progress, position=0)
     total = sum(s.evaluations for s in specs)
     eval_bar = tqdm(total=total, desc="evaluations", unit="eval", disable=not progress, position=1)
@@ -77,6 +77,7 @@ def run_all(
             "workers": workers,
             "backend": "ray" if ray_address is not None else ("pool" if workers > 1 else "serial"),
             "ended": ended,  # False while running, and for ever if the invocation was killed
+            "libraries": libraries,
             **{status: statuses.count(status) for status in ("done", "skipped", "failed")},
         }
         update_experiment(out_dir, {}, session)

@@ -9,8 +9,9 @@ Under ``out_dir/runs/`` every run has two JSON-lines files (``stem = problem-met
 A finished run's two files are compacted to ``stem.jsonl.xz`` and ``stem.loop.jsonl.xz``
 (:func:`compact_run`); every reader takes either form.
 
-``out_dir/experiment.json`` keeps the problems in the order they were run and the wall time of
-every invocation.
+``out_dir/experiment.json`` keeps the problems in the order they were run, and the wall time and
+the library versions of every invocation: a run gives the same numbers bit for bit with the same
+versions, while another SciPy or NumPy moves the last digits, which a BO loop then amplifies.
 """
 from __future__ import annotations
 
@@ -32,8 +33,8 @@ from ubotorch.loop.records import COMPRESSED_SUFFIX, DoneRecord, JsonLines, Robu
 
 from .spec import RunSpec
 
-__all__ = ["FIGURES", "FinishedRun", "compact_run", "exclusive_lock", "finished_runs", "read_experiment",
-           "run_file_paths", "run_files", "update_experiment"]
+__all__ = ["FIGURES", "FinishedRun", "compact_run", "exclusive_lock", "finished_runs", "library_versions",
+           "read_experiment", "run_file_paths", "run_files", "update_experiment"]
 
 PathLike = Union[str, os.PathLike]
 #: The robustness figures of every iteration.
@@ -120,6 +121,22 @@ def finished_runs(out_dir: PathLike, problem: Optional[str] = None) -> Dict[str,
         run = FinishedRun(spec, done[-1], np.array(iterations), figures, metrics)
         found.setdefault(spec["problem"], {}).setdefault(spec["method"], {})[spec["run"]] = run
     return found
+
+
+#: The libraries whose versions decide a run's last digits (those installed are recorded).
+LIBRARIES = ("torch", "numpy", "scipy", "gpytorch", "botorch", "pybullet", "mujoco", "ubotorch")
+
+
+def library_versions() -> Dict[str, str]:
+    """``{library: version}`` of the installed :data:`LIBRARIES` and Python (nothing is imported)."""
+    import platform
+    from importlib import metadata
+
+    versions = {"python": platform.python_version()}
+    for name in LIBRARIES:
+        with contextlib.suppress(metadata.PackageNotFoundError):
+            versions[name] = metadata.version(name)
+    return versions
 
 
 def read_experiment(out_dir: PathLike) -> Dict[str, Any]:

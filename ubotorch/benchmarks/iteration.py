@@ -7,7 +7,9 @@ Each contender is run as its own library's loop runs it:
   the point, refit, choose the incumbent, log the record). The GP is kept between iterations:
   MAP restarts from the previous estimate (plus random restarts), slice sampling continues its
   chain (10 samples after 20 burn-in sweeps, the library's default, or the authors' 100:
-  ``"ubo-mcmc-100"``).
+  ``"ubo-mcmc-100"``). ``"ubo-default"`` is ``LoopConfig()`` as a user gets it (the rule by
+  dimension, the continuous answer polished at every iteration, the lengthscale floor, slice
+  sampling).
 - BoTorch: a fresh ``SingleTaskGP`` (``Standardize``) fitted by ``fit_gpytorch_mll`` at every
   iteration, then ``optimize_acqf``. ``"botorch-logei"`` is plain ``LogExpectedImprovement``;
   ``"botorch-ip-<n_w>"`` is BoTorch's risk-averse tutorial: ``InputPerturbation`` with n_w
@@ -33,7 +35,7 @@ from .timing import seconds_of
 __all__ = ["IterationSettings", "METHODS", "objective", "make_loop", "ratio", "time_iterations"]
 
 #: The contenders, in the order of the tables.
-METHODS = ("ubo-map", "ubo-mcmc", "ubo-mcmc-100", "botorch-logei", "botorch-ip-2d+1", "botorch-ip-32")
+METHODS = ("ubo-map", "ubo-mcmc", "ubo-mcmc-100", "ubo-default", "botorch-logei", "botorch-ip-2d+1", "botorch-ip-32")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -67,13 +69,14 @@ def objective(X: Tensor) -> Tensor:
 class _UbotorchLoop:
     """ubotorch's loop, fed the n initial points through ``tell`` (one fit, at the last)."""
 
-    def __init__(self, X: Tensor, hyperparameters: str, settings: IterationSettings, seed: int):
-        from ubotorch import PRESETS, BayesianOptimizer
+    def __init__(self, X: Tensor, hyperparameters: str, settings: IterationSettings, seed: int, preset: str = "ubo"):
+        from ubotorch import PRESETS, BayesianOptimizer, LoopConfig
 
         d = X.shape[-1]
         bounds = torch.stack([torch.zeros(d), torch.ones(d)]).double()
+        config = LoopConfig() if preset == "default" else PRESETS[preset]
         self.optimizer = BayesianOptimizer(
-            bounds, PRESETS["ubo"], hyperparameters=hyperparameters, n_init=X.shape[0], seed=seed,
+            bounds, config, hyperparameters=hyperparameters, n_init=X.shape[0], seed=seed,
             input_noise_std=settings.input_noise_std, num_restarts=settings.num_restarts,
             raw_samples=settings.raw_samples, num_samples=settings.num_samples, burn_in=settings.burn_in)
         for x in X:
@@ -147,6 +150,8 @@ def make_loop(method: str, X: Tensor, settings: IterationSettings, seed: int = 0
         return _UbotorchLoop(X, "mcmc", settings, seed)
     if method == "ubo-mcmc-100":
         return _UbotorchLoop(X, "mcmc", dataclasses.replace(settings, burn_in=100), seed)
+    if method == "ubo-default":
+        return _UbotorchLoop(X, "mcmc", settings, seed, preset="default")
     if method == "botorch-logei":
         return _BoTorchLoop(X, 0, settings, seed)
     if method.startswith("botorch-ip-"):

@@ -16,6 +16,7 @@ HEADLINE_KEYS = (
     "iteration_ratio_mcmc_vs_botorch_input_perturbation",
     "iteration_ratio_mcmc_vs_botorch_input_perturbation_d6",
     "iteration_ratio_mcmc_burn_in_100_vs_botorch_input_perturbation",
+    "iteration_ratio_default_vs_botorch_input_perturbation_32_d6",
     "grasps_per_second",
     "synthetic_reproduction_minutes",
     "grasp_reproduction_minutes",
@@ -37,10 +38,11 @@ def _table(header: List[str], rows: List[List[str]]) -> str:
 
 def _iteration_table(summary: Dict[str, Any]) -> str:
     header = ["d", "n"] + [f"{m} (ms)" for m in METHODS] + ["MAP / LogEI", "MAP / IP(2d+1)", "MCMC / IP(2d+1)",
-                                                           "MCMC-100 / IP(2d+1)"]
+                                                           "MCMC-100 / IP(2d+1)", "default / IP(32)"]
     rows = [[str(r["d"]), str(r["n"])] + [_ms(r.get(m)) for m in METHODS]
             + [_x(r.get("ubo-map/botorch-logei")), _x(r.get("ubo-map/botorch-ip-2d+1")),
-               _x(r.get("ubo-mcmc/botorch-ip-2d+1")), _x(r.get("ubo-mcmc-100/botorch-ip-2d+1"))]
+               _x(r.get("ubo-mcmc/botorch-ip-2d+1")), _x(r.get("ubo-mcmc-100/botorch-ip-2d+1")),
+               _x(r.get("ubo-default/botorch-ip-32"))]
             for r in summary["iterations"]]
     return _table(header, rows)
 

@@ -81,6 +81,7 @@ def summarise_iterations(rows: Sequence[Dict[str, Any]], headline_n: int) -> Dic
         "iteration_ratio_mcmc_vs_botorch_input_perturbation": r(d2, "ubo-mcmc", "botorch-ip-2d+1"),
         "iteration_ratio_mcmc_vs_botorch_input_perturbation_d6": r(d6, "ubo-mcmc", "botorch-ip-2d+1"),
         "iteration_ratio_mcmc_burn_in_100_vs_botorch_input_perturbation": r(d2, "ubo-mcmc-100", "botorch-ip-2d+1"),
+        "iteration_ratio_default_vs_botorch_input_perturbation_32_d6": r(d6, "ubo-default", "botorch-ip-32"),
     }
 
 
@@ -93,7 +94,7 @@ def _iteration_part(size: Size, botorch: bool, log: Callable[[str], None]) -> Li
         for top, bottom in (("ubo-map", "botorch-logei"), ("ubo-map", "botorch-ip-2d+1"),
                             ("ubo-mcmc", "botorch-ip-2d+1"), ("ubo-mcmc-100", "botorch-ip-2d+1"),
                             ("ubo-map", "botorch-ip-32"),
-                            ("ubo-mcmc", "botorch-ip-32")):
+                            ("ubo-mcmc", "botorch-ip-32"), ("ubo-default", "botorch-ip-32")):
             value = ratio(row[top], row[bottom])
             row[f"{top}/{bottom}"] = None if value != value else value
         rows.append(row)
@@ -165,7 +166,8 @@ def run_suite(size: Union[str, Size], out: Union[str, os.PathLike], results: Uni
     with single_thread():
         summary["machine"] = machine_info()
         if "iteration" in parts:
-            log(f"one BO iteration ({size.name}): {', '.join(METHODS if botorch else METHODS[:3])}")
+            contenders = [m for m in METHODS if botorch or m.startswith("ubo")]
+            log(f"one BO iteration ({size.name}): {', '.join(contenders)}")
             rows = _iteration_part(size, botorch, log)
             summary["iterations"] = rows
             summary.update(summarise_iterations(rows, size.headline_n))

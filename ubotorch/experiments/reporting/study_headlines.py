@@ -186,10 +186,13 @@ def _benchmarks(folder: Path) -> Optional[str]:
     summary = read_json(folder, "summary.json")
     if summary is None:
         return None
+    default = summary.get("iteration_ratio_default_vs_botorch_input_perturbation_32_d6")
     return (f"one UBO iteration (MAP) takes {summary['iteration_ratio_vs_botorch_input_perturbation']:.2f}x the time "
             f"of BoTorch's risk-averse InputPerturbation loop at d = 2, "
-            f"{summary['iteration_ratio_vs_botorch_input_perturbation_d6']:.2f}x at d = 6; "
-            f"{summary['grasps_per_second']:.0f} grasp evaluations per second on one core")
+            f"{summary['iteration_ratio_vs_botorch_input_perturbation_d6']:.2f}x at d = 6"
+            + ("" if default is None else f"; the library's default (slice sampling, the continuous answer) "
+                                          f"{default:.2f}x that of InputPerturbation with n_w = 32 at d = 6")
+            + f"; {summary['grasps_per_second']:.0f} grasp evaluations per second on one core")
 
 
 #: folder -> (the study's name in the table, its headline)

@@ -6,6 +6,15 @@ d >= 4 problems, with the study's budgets unless ``--iters`` says otherwise.
     PYTHONPATH=. python benchmarks/boundary_pilot.py --out results/robust_extend/pilot.json \
         --problems peak4 hartmann6 --seeds 0 1 2 3 4 5 6 7
 
+The answer pilot asks why the library's default (``LoopConfig()``, MAP here) trails plain BO at
+d >= 4: the same default with the answer's integral taken on 256 QMC points
+(``incumbent_rule="qmc-256"``), that plus UEI's improvement measured from the best unscented
+outcome (``best_f="unscented"``), and UBO's answer on the points plain EI asks for:
+
+    PYTHONPATH=. python benchmarks/boundary_pilot.py --out results/robust_extend/answer_pilot.json \
+        --problems peak4 hartmann6 --seeds 0 1 2 3 4 5 6 7 8 9 --workers 2 \
+        --methods bo ubo-default ubo-accurate-answer ubo-robust-best-f ubo-ei-samples
+
 Each run is scored at every iteration by the exact robust regret J* - J(answer) under "extend"
 (``ubotorch.experiments.studies.robust``: closed form, against ``boundary_optima.BOUNDARY_OPTIMA``). The
 methods share each seed's initial design (paired). MAP hyperparameters throughout (cost).
@@ -17,6 +26,8 @@ import argparse
 import json
 import statistics
 import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 
 import torch
 
@@ -32,6 +43,10 @@ METHODS = {
     "ubo-continuous": LoopConfig(hyperparameters="map", incumbent="continuous", lengthscale_floor="none"),
     "ubo-continuous-dimscaled": LoopConfig(hyperparameters="map", incumbent="continuous", lengthscale_floor="none",
                                            lengthscale_prior="dim-scaled"),
+    "ubo-default": LoopConfig(hyperparameters="map"),
+    "ubo-accurate-answer": LoopConfig(hyperparameters="map", incumbent_rule="qmc-256"),
+    "ubo-robust-best-f": LoopConfig(hyperparameters="map", incumbent_rule="qmc-256", best_f="unscented"),
+    "ubo-ei-samples": LoopConfig(hyperparameters="map", incumbent_rule="qmc-256", acquisition="ei"),
 }
 
 
@@ -68,23 +83,43 @@ def summary(runs: list) -> dict:
                       for method, rs in methods.items()} for problem, methods in table.items()}
 
 
+def _run_task(task: tuple) -> dict:
+    import torch as _torch
+
+    _torch.set_num_threads(1)  # one thread per worker, as the study's runs
+    return run_one(*task)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", required=True)
     parser.add_argument("--problems", nargs="+", default=["peak4", "hartmann6"], choices=sorted(robust.FUNCTIONS))
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--iters", type=int, default=0, help="BO iterations (0: the robust study's budget)")
-    parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
+    parser.add_argument("--methods", nargs="+", default=list(METHODS)[:4], choices=list(METHODS))
+    parser.add_argument("--workers", type=int, default=1, help="runs at once (processes)")
     args = parser.parse_args()
-    runs = []
-    for seed in args.seeds:  # seeds outermost: a pilot stopped early keeps whole pairs
-        for name in args.problems:
-            for method in args.methods:
-                runs.append(run_one(name, method, seed, args.iters or ROBUST[name].n_iter))
-                print(json.dumps({k: v for k, v in runs[-1].items() if k != "regret"}), flush=True)
-                data = {"boundary": "extend", "hyperparameters": "map", "command": vars(args),
-                        "summary": summary(runs), "runs": runs}
-                write_atomically(args.out, json.dumps(data, indent=1))
+    out = Path(args.out)
+    runs = json.loads(out.read_text())["runs"] if out.exists() else []  # a stopped pilot resumes
+    done = {(r["problem"], r["method"], r["seed"]) for r in runs}
+    # seeds outermost: a pilot stopped early keeps whole pairs
+    tasks = [(name, method, seed, args.iters or ROBUST[name].n_iter) for seed in args.seeds
+             for name in args.problems for method in args.methods if (name, method, seed) not in done]
+
+    def record(run: dict) -> None:
+        runs.append(run)
+        print(json.dumps({k: v for k, v in run.items() if k != "regret"}), flush=True)
+        data = {"boundary": "extend", "hyperparameters": "map", "command": vars(args),
+                "summary": summary(runs), "runs": runs}
+        write_atomically(args.out, json.dumps(data, indent=1))
+
+    if args.workers <= 1:
+        for task in tasks:
+            record(run_one(*task))
+        return
+    with ProcessPoolExecutor(args.workers) as pool:
+        for run in pool.map(_run_task, tasks):
+            record(run)
 
 
 if __name__ == "__main__":

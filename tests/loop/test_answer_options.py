@@ -95,3 +95,30 @@ def test_the_noise_floor_follows_the_input_noise_and_resumes(tmp_path):
         BayesianOptimizer(box, input_covariance=lambda X: X)
     with pytest.raises(ValueError, match="lengthscale_floor must be one of"):
         LoopConfig(lengthscale_floor="data")
+
+
+def test_uei_can_measure_its_improvement_from_the_best_unscented_outcome(tmp_path, monkeypatch):
+    import ubotorch.loop.bayesian_optimizer as loop_module
+
+    seen = []
+    build = loop_module.build_acquisition
+
+    def spy(*args, **kwargs):
+        seen.append(kwargs["best_f"])
+        return build(*args, **kwargs)
+
+    monkeypatch.setattr(loop_module, "build_acquisition", spy)
+    for best_f in ("observed", "unscented"):
+        (tmp_path / best_f).mkdir()
+        optimizer = _run(tmp_path / best_f, 0, best_f=best_f)
+        optimizer.ask()
+        outcomes = optimizer._observed_outcomes()
+        expected = max(optimizer._Y) if best_f == "observed" else float(outcomes.max())
+        assert seen[-1] == expected
+    # The two differ here: the unscented outcome smooths the best observation away.
+    assert seen[-1] < seen[-2]
+    with pytest.raises(ValueError, match="best_f must be 'observed' or 'unscented'"):
+        LoopConfig(best_f="robust")
+    # The option is logged and restored.
+    resumed = BayesianOptimizer.resume(tmp_path / "unscented" / "log.jsonl")
+    assert resumed.config.best_f == "unscented"

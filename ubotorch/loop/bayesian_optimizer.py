@@ -106,9 +106,10 @@ class BayesianOptimizer(Loop):
     def _propose(self, index: int) -> Tensor:
         """The acquisition's argmax on the current GP (unit cube, d)."""
         config = self.config
-        acquisition = build_acquisition(config.acquisition, model=self._current_model(),
-                                        best_f=max(self._Y) + config.ei_bias, transform=self.transform,
-                                        maximize=True, beta=config.beta)
+        model = self._current_model()
+        best = max(self._Y) if config.best_f == "observed" else float(self._observed_outcomes().max())
+        acquisition = build_acquisition(config.acquisition, model=model, best_f=best + config.ei_bias,
+                                        transform=self.transform, maximize=True, beta=config.beta)
         if config.optimizer == "direct":
             x_unit, _ = optimize_acquisition_direct(acquisition, self._unit_box)
         else:

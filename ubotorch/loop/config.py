@@ -92,6 +92,9 @@ class LoopConfig:
             authors' constant mean fixed at 0).
         lengthscale_prior_loc: mean of the Normal(loc, 10) prior on each log-lengthscale
             (the authors' configuration's 1; 0 was ours until the ablation found no difference).
+        best_f: what an improvement is measured from: "observed" (the best observation, the
+            paper's EI and UEI; the default) or "unscented" (the best unscented outcome at the
+            observed points, the answer's value: UEI then asks for a better robust value).
         ei_bias: added to the best observation before the improvement is computed (the
             authors' biased EI, ``cBEI``); 0 is plain EI.
         optimizer: "lbfgs" (Sobol starts + batched L-BFGS-B) or "direct" (the authors' DIRECT-L
@@ -147,6 +150,7 @@ class LoopConfig:
     prior_mean: str = "empirical"
     lengthscale_prior_loc: float = 1.0
     ei_bias: float = 0.0
+    best_f: str = "observed"
     optimizer: str = "lbfgs"
     rule: str = "auto"
     incumbent_rule: Optional[str] = None
@@ -204,6 +208,7 @@ class LoopConfig:
             ("prior_mean", lambda v: v in ("empirical", "zero"), "'empirical' or 'zero'"),
             ("lengthscale_prior_loc", _finite, "a finite float"),
             ("ei_bias", lambda v: _finite(v) and v >= 0, "a finite float >= 0"),
+            ("best_f", lambda v: v in ("observed", "unscented"), "'observed' or 'unscented'"),
             ("optimizer", lambda v: v in ("lbfgs", "direct"), "'lbfgs' or 'direct'"),
             ("rule", _rule_name, "'auto', 'ut', 'cubature', 'gh-N', 'qmc-N' or 'mc-N'"),
             ("incumbent_rule", lambda v: v is None or _rule_name(v),
@@ -263,6 +268,7 @@ class LoopConfig:
         data.setdefault("boundary", "reset")  # older than the option: the protocol reset
         data.setdefault("lengthscale_prior", "normal")  # older than these: no other existed
         data.setdefault("lengthscale_floor", "none")
+        data.setdefault("best_f", "observed")
         if isinstance(data.get("input_noise_std"), list):
             data["input_noise_std"] = tuple(data["input_noise_std"])
         return cls(**data)

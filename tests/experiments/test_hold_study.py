@@ -41,3 +41,25 @@ def test_the_summary_reads_the_metric_check_and_the_validation_per_object(tmp_pa
                                 "held_bo": 0.4, "held_ubo": 0.6, "p": 0.03, "pairs": 5}
     # An object whose answers are not validated yet, and no metric check: all None, nothing invented.
     assert objects["mug"] == dict.fromkeys(("spearman", "auroc", "held_bo", "held_ubo", "p", "pairs"))
+
+
+def test_the_rule_study_runs_the_hold_protocol_on_the_side_wrap_rule_with_the_guarded_approach():
+    from simulators.objects.placement_rules import side_wrap_placement
+    from simulators.objects.resolve import resolve_object
+    from ubotorch.experiments.framework.spec import make_specs
+    from ubotorch.experiments.studies.protocols import HOLD_RULE
+
+    assert sorted(HOLD_RULE) == sorted(f"{name}~side-wrap" for name in HOLD)
+    for name, protocol in HOLD_RULE.items():
+        base = HOLD[name.rpartition("~")[0]]
+        assert (protocol.loop, protocol.n_iter, protocol.methods) == (base.loop, base.n_iter, base.methods)
+        assert protocol.seed_problem == name.rpartition("~")[0]
+    simulator = hold.make_problem("carton~hold~side-wrap").objective.simulator
+    rule = side_wrap_placement(resolve_object("carton")[2])
+    assert (simulator.placement.facet, simulator.placement.thumb) == (rule.facet, rule.thumb)
+    assert simulator.placement.approach == "contact" and simulator.metric == "hold-margin"
+    # Pair by pair, the runs have the seeds of the default placement's runs.
+    factory = STUDIES["hold-rule"].factory
+    rule_specs = make_specs(HOLD_RULE, factory, ["glass~hold~side-wrap"], 2)
+    default_specs = make_specs(HOLD, factory, ["glass~hold"], 2)
+    assert [s.loop.seed for s in rule_specs] == [s.loop.seed for s in default_specs]

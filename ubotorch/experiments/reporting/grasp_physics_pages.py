@@ -9,10 +9,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Dict, List, Optional
 
-from .study_tables import format_number, read_json
+from .study_tables import format_number, format_p, read_json
 
 __all__ = ["METRIC_COLUMNS", "disagreement_table", "engine_agreement_table", "lift_and_shake_section",
-           "metric_check_section", "metric_table", "placement_rule_section", "placement_rule_table",
+           "metric_check_section", "metric_table", "placement_comparison_section", "placement_rule_section", "placement_rule_table",
            "solver_settings_section", "solver_settings_table", "sweep_table"]
 
 
@@ -80,6 +80,30 @@ def placement_rule_section(folder: Path) -> List[str]:
             "(`, contact`: the open hand moved along the palm normal until it touches the object, "
             "`Placement.approach`). The study above ran on the defaults (`python benchmarks/placement_rule.py`):",
             "", *placement_rule_table(sweep), ""]
+
+
+def placement_comparison_section(folder: Path) -> List[str]:
+    """The hold study's answers on the placement rule beside those on each object's default placement
+    (``../grasp_hold``), the same seeds pair by pair: held rates under the pose noise."""
+    rule = (read_json(folder, "summary.json") or {}).get("objects", {})
+    default = (read_json(folder.parent / "grasp_hold", "summary.json") or {}).get("objects", {})
+    rows = [(name, entry, default.get(name, {})) for name, entry in rule.items() if entry.get("held_ubo") is not None]
+    if not rows:
+        return []
+
+    def held(entry: dict, method: str) -> str:
+        value = entry.get(f"held_{method}")
+        return "—" if value is None else f"{100 * value:.0f} %"
+
+    return ["## The rule's placement against each object's own", "",
+            "Held rates of the final answers under the robot's pose noise (`validation.json` here and in "
+            "`results/grasp_hold`; the same seeds, so the same initial designs up to the placement; p: paired "
+            "Wilcoxon over the pairs, UBO against BO):", "",
+            "| object | default placement: BO / UBO (p, pairs) | side-wrap rule: BO / UBO (p, pairs) |",
+            "|---|---|---|",
+            *(f"| {name} | {held(d, 'bo')} / {held(d, 'ubo')} ({format_p(d.get('p'))}, {d.get('pairs', '—')}) | "
+              f"{held(r, 'bo')} / {held(r, 'ubo')} ({format_p(r.get('p'))}, {r.get('pairs', '—')}) |"
+              for name, r, d in rows), ""]
 
 
 def placement_rule_table(sweep: dict) -> List[str]:

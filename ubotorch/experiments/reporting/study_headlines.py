@@ -155,6 +155,16 @@ def _lift_and_shake(folder: Path) -> Optional[str]:
             f"{num(calibration['rank_correlation'], 2)}")
 
 
+def _hold_answers(folder: Path) -> Optional[str]:
+    """BO / UBO held rates of a hold folder's answers under the pose noise (None before validation)."""
+    held = (read_json(folder, "summary.json") or {}).get("objects", {})
+    cells = [f"{name} {100 * e['held_bo']:.0f} / {100 * e['held_ubo']:.0f} % (p = {format_p(e['p'])})"
+             for name, e in held.items() if e["held_bo"] is not None and e["held_ubo"] is not None]
+    trials = (read_json(folder, "validation.json") or {}).get("trials")
+    return (f"BO / UBO on the hold margin, answers held under the robot's pose noise ({trials} trials each): "
+            + "; ".join(cells)) if cells else None
+
+
 def _grasp_hold(folder: Path) -> Optional[str]:
     check = read_json(folder, "metrics.json")
     if check is None or not check["objects"]:
@@ -166,12 +176,13 @@ def _grasp_hold(folder: Path) -> Optional[str]:
     grasps = sorted({e["grasps"] for e in check["objects"].values()})
     text = (f"Spearman ρ of the held rate, hold margin / Ferrari–Canny ε, {'/'.join(map(str, grasps))} grasps per "
             "object: " + "; ".join(cells))
-    held = (read_json(folder, "summary.json") or {}).get("objects", {})
-    cells = [f"{name} {100 * e['held_bo']:.0f} / {100 * e['held_ubo']:.0f} % (p = {format_p(e['p'])})"
-             for name, e in held.items() if e["held_bo"] is not None and e["held_ubo"] is not None]
-    trials = (read_json(folder, "validation.json") or {}).get("trials")
-    return (f"{text}; BO / UBO on the hold margin, answers held under the robot's pose noise ({trials} trials each): "
-            + "; ".join(cells)) if cells else text
+    held = _hold_answers(folder)
+    return f"{text}; {held}" if held else text
+
+
+def _grasp_hold_rule(folder: Path) -> Optional[str]:
+    held = _hold_answers(folder)
+    return None if held is None else f"on the side-wrap placement rule with the guarded approach, {held}"
 
 
 def _quality_maps(folder: Path) -> Optional[str]:
@@ -207,6 +218,7 @@ HEADLINES: Dict[str, Tuple[str, Callable[[Path], Optional[str]]]] = {
     "robust_rules": ("Integration rules, no GP", _rules),
     "lift_and_shake": ("Lift and shake, two engines", _lift_and_shake),
     "grasp_hold": ("Grasps that hold", _grasp_hold),
+    "grasp_hold_rule": ("Grasps that hold, on a placement rule", _grasp_hold_rule),
     "ablations": ("Departures from the paper", _ablations),
     "quality_maps": ("Grasp landscapes", _quality_maps),
     "benchmarks": ("Speed", _benchmarks),

@@ -155,6 +155,25 @@ def _boundary_pilot(folder: Path) -> List[str]:
     return lines
 
 
+def _answer_pilot(folder: Path) -> List[str]:
+    pilot = tables.read_json(folder, "answer_pilot.json")
+    if pilot is None:
+        return []
+    summary, reference = pilot["summary"], "ubo-default"
+    methods = [m for m in dict.fromkeys(m for entry in summary.values() for m in entry) if m not in ("bo", reference)]
+    against = "; ".join(f"{m} {w}–{l} (p = {tables.format_p(p)})"
+                        for m in methods for w, l, p in [tables.pilot_counts(summary, m, reference)])
+    return ["## Where the default's answer loses at d >= 4", "",
+            f"Final answer's regret over {len(pilot['command']['seeds'])} seeds of the d >= 4 problems (MAP fits; "
+            "`answer_pilot.json`, the pilot's seeds, not the study's): plain BO; the library's default "
+            "(`ubo-default`, `LoopConfig()`); the same with the answer's integral over 256 QMC points instead of "
+            "the acquisition's rule (`incumbent_rule=\"qmc-256\"`, `ubo-accurate-answer`); that plus UEI measuring "
+            "its improvement from the best unscented outcome (`best_f=\"unscented\"`, `ubo-robust-best-f`); and "
+            "the 256-point answer on the points plain EI asks for (`ubo-ei-samples`). Against the default, seed by "
+            f"seed over both problems: {against}.", "",
+            *tables.pilot_table(pilot), ""]
+
+
 def _refit_floor(folder: Path) -> List[str]:
     refit = tables.read_json(folder, "refit_floor.json")
     if refit is None:
@@ -224,6 +243,18 @@ PAGES: Dict[str, StudyPage] = {
          "python benchmarks/placement_rule.py --workers 2 --out results/grasp_hold/placement_rule.json"),
         (physics.metric_check_section, _reading, _embedded("table.md", "BO against UBO on the hold margin"), _validation,
          physics.placement_rule_section)),
+    "grasp_hold_rule": StudyPage(
+        "Grasps that hold, on a placement rule",
+        "The hold study (`results/grasp_hold`: BO against UBO on the hold margin, the paper's grasp protocol, "
+        "every answer measured and lifted and shaken under the robot's encoder noise) on a placement read off the "
+        "bounding box by one rule for every object: the palm on the side facet whose horizontal extent is the "
+        "smallest, the thumb down (`simulators.objects.side_wrap_placement`), and the guarded approach that moves "
+        "the open hand along the palm normal until it touches (`Placement.approach = \"contact\"`); the seeds of "
+        f"the default placement's runs; {_PAIRED}.",
+        ("ubotorch reproduce hold-rule --runs 10 --workers 2 --out results/grasp_hold_rule",
+         "ubotorch validate results/grasp_hold_rule --trials 20 --workers 2"),
+        (_reading, physics.placement_comparison_section, _validation,
+         _embedded("table.md", "BO against UBO on the hold margin"))),
     "robust": StudyPage(
         "Robust BO compared",
         "Plain BO, UBO with every integration rule and BoTorch's risk-averse BO (InputPerturbation with qNEI on "
@@ -244,8 +275,11 @@ PAGES: Dict[str, StudyPage] = {
          "python benchmarks/rescore_extend.py --out results/robust_extend/bo_rescored.json",
          "ubotorch reproduce robust --suite extend --runs 10 --workers 2 --out results/robust_extend",
          "ubotorch reproduce report results/robust_extend",
-         "python benchmarks/refit_floor.py --out results/robust_extend/refit_floor.json"),
-        (_robust, _same_fit, _refit_floor, _boundary_pilot, _embedded("table.md", "Tables"))),
+         "python benchmarks/refit_floor.py --out results/robust_extend/refit_floor.json",
+         "python benchmarks/boundary_pilot.py --out results/robust_extend/answer_pilot.json --problems peak4 hartmann6 "
+         "--seeds 0 1 2 3 4 5 6 7 8 9 --workers 2 --methods bo ubo-default ubo-accurate-answer ubo-robust-best-f "
+         "ubo-ei-samples"),
+        (_robust, _same_fit, _refit_floor, _answer_pilot, _boundary_pilot, _embedded("table.md", "Tables"))),
     "robust_grasp_extend": StudyPage(
         "Robust BO on 6-D grasps where the noise lands",
         "The beyond study's 6-D bottle and glass poses with the input noise evaluated where it lands (a pose beyond "

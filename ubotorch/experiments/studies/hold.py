@@ -7,7 +7,8 @@ incumbent's robustness is measured under the physical 6-DoF palm errors of the a
 (as in ``studies.physical``), and ``ubotorch validate`` of the folder lifts and shakes every final
 answer under the same noise. The report's ``summary.json`` adds, per object, the metric check of
 ``ubotorch validate metrics`` in the same folder (Spearman's ρ and AUROC of each static metric)
-and the held rates of the answers (``"objects"``).
+and the held rates of the answers (``"objects"``). ``ubotorch reproduce hold-rule``
+(``protocols.HOLD_RULE``) runs the same on the side-wrap placement rule with the guarded approach.
 """
 from __future__ import annotations
 
@@ -20,23 +21,30 @@ import torch
 from ubotorch.evaluation import FailureTolerant
 
 from .physical import physical_robustness
-from .protocols import GRASP_LOOP, HOLD
+from .protocols import GRASP_LOOP, HOLD, HOLD_RULE
 from ubotorch.experiments.framework.spec import Problem
 
 __all__ = ["hold_objects", "make_problem", "make_report"]
 
 
 def make_problem(name: str) -> Problem:
-    """The problem ``<object>~hold`` of ``protocols.HOLD``."""
+    """The problem ``<object>~hold`` of ``protocols.HOLD`` or ``<object>~hold~side-wrap`` of ``protocols.HOLD_RULE``."""
     from simulators import GraspObjective
     from simulators.grasp.physical import physical_noise
 
-    if name not in HOLD:
-        raise ValueError(f"problem must be one of {sorted(HOLD)}, got {name!r}")
-    protocol = HOLD[name]
+    protocols = {**HOLD, **HOLD_RULE}
+    if name not in protocols:
+        raise ValueError(f"problem must be one of {sorted(protocols)}, got {name!r}")
+    protocol = protocols[name]
     options = dict(protocol.simulator)
     noise, dims = options.pop("noise"), int(options.pop("dims"))
-    objective = GraspObjective(name.split("~")[0], dims=dims, **options)
+    obj = name.split("~")[0]
+    if options.pop("placement", None) == "side-wrap":
+        from simulators.objects.placement_rules import side_wrap_placement
+        from simulators.objects.resolve import resolve_object
+
+        options["placement"] = side_wrap_placement(resolve_object(obj)[2])
+    objective = GraspObjective(obj, dims=dims, **options)
     model = physical_noise(objective.simulator, noise)
     on_failure = float(GRASP_LOOP["on_failure"])
 
@@ -65,7 +73,7 @@ def hold_objects(out_dir: Union[str, Path], summary: Dict[str, Any]) -> Dict[str
     check = _read(out_dir, "metrics.json").get("objects", {})
     validation = _read(out_dir, "validation.json").get("problems", {})
     objects: Dict[str, Any] = {}
-    for problem in [p for p in HOLD if p in summary]:
+    for problem in [p for p in {**HOLD, **HOLD_RULE} if p in summary]:
         name = problem.split("~")[0]
         metrics = check.get(name, {})
         validated = validation.get(problem, {})
@@ -86,4 +94,4 @@ def make_report(out_dir: Union[str, Path]) -> Dict[str, Any]:
     from ubotorch.experiments.reporting.report import make_report as standard_report
 
     summary = standard_report(out_dir, annotate=hold_objects)
-    return {**summary, "problems": {problem: summary[problem] for problem in HOLD if problem in summary}}
+    return {**summary, "problems": {problem: summary[problem] for problem in {**HOLD, **HOLD_RULE} if problem in summary}}

@@ -12,7 +12,7 @@ from typing import Any, Dict, Optional, Tuple
 
 from simulators.objects.catalog import MESH_OBJECTS, OBJECT_NAMES
 
-__all__ = ["BEYOND", "GRASP", "GRASP_EXTEND_METHODS", "GRASP_OBJECTS", "HOLD", "HOLD_OBJECTS", "LIBRARY_DEFAULT_METHOD", "PAPER_TABLE1", "PHYSICAL",
+__all__ = ["BEYOND", "GRASP", "GRASP_EXTEND_METHODS", "GRASP_OBJECTS", "HOLD", "HOLD_OBJECTS", "HOLD_RULE", "LIBRARY_DEFAULT_METHOD", "PAPER_TABLE1", "PHYSICAL",
            "PHYSICAL_NOISE", "Protocol", "ROBUST", "ROBUST_EXTEND", "ROBUST_GRASP_EXTEND", "ROBUST_SMOKE", "STUDIES",
            "SYNTHETIC", "Study"]
 
@@ -188,6 +188,15 @@ HOLD: Dict[str, Protocol] = {
     f"{name}~hold": Protocol(f"{name.capitalize()}, hold margin", 60, GRASP_LOOP, 20, 100,
                              simulator={"dims": 2, "metric": "hold-margin", "noise": PHYSICAL_NOISE})
     for name in HOLD_OBJECTS}
+# The same on a placement read off the bounding box by one rule for every object, so the study
+# cannot be tuned to favour a method: the side-wrap facet and thumb
+# (simulators.objects.placement_rules) and the guarded approach to palm contact; the seeds of the
+# default placement's runs, pair by pair.
+HOLD_RULE: Dict[str, Protocol] = {
+    f"{name}~hold~side-wrap": dataclasses.replace(
+        HOLD[f"{name}~hold"], label=f"{name.capitalize()}, hold margin, side-wrap rule", seed_problem=f"{name}~hold",
+        simulator={**HOLD[f"{name}~hold"].simulator, "placement": "side-wrap", "approach": "contact"})
+    for name in HOLD_OBJECTS}
 
 # --- Robust BO: the same initial designs and budgets for every method (methods.py:
 # BO, UBO with each integration rule and MAP or slice-sampled hyperparameters, BoTorch's
@@ -282,6 +291,8 @@ STUDIES: Dict[str, Study] = {
                       "out/grasp_physical", "ubotorch.experiments.studies.physical:figures"),
     "hold": Study("hold", HOLD, "ubotorch.experiments.studies.hold:make_problem", "--problems", 20, "out/grasp_hold",
                   report="ubotorch.experiments.studies.hold:make_report"),
+    "hold-rule": Study("hold-rule", HOLD_RULE, "ubotorch.experiments.studies.hold:make_problem", "--problems", 20,
+                       "out/grasp_hold_rule", report="ubotorch.experiments.studies.hold:make_report"),
     "robust": Study("robust", ROBUST, "ubotorch.experiments.studies.robust:make_problem", "--problems", 20, "out/robust",
                     "ubotorch.experiments.studies.robust:figures",
                     {"standard": ROBUST, "smoke": ROBUST_SMOKE, "extend": ROBUST_EXTEND,

@@ -45,6 +45,10 @@ __all__ = ["DynamicGraspValidator", "DynamicOutcome", "LiftAndShake"]
 class DynamicGraspValidator:
     """Lift-and-shake trials of the grasps of one ``PyBulletGraspSimulator`` (module docstring).
 
+    :meth:`simulate` runs the protocol's schedule once for every engine; an engine supplies its
+    steps (``_start``, ``_step``, ``_flexion_speed``, ``_relative``, ``_on_table``, ``_hand_force``,
+    ``_carry``, ``_touching_hand``, ``_lifted`` and the camera), as ``MuJoCoGraspValidator`` does.
+
     Args:
         simulator: the static simulator whose grasps are validated (object, hand, synergy); its
             own client only makes the static grasps, this validator has another.

@@ -98,6 +98,7 @@ nav:
       - Integration rules: results/robust_rules/README.md
       - Lift and shake, two engines: results/lift_and_shake/README.md
       - Grasps that hold: results/grasp_hold/README.md
+      - Grasps that hold, on a placement rule: results/grasp_hold_rule/README.md
       - Departures from the paper: results/ablations/README.md
       - Grasp landscapes: results/quality_maps/README.md
       - Performance: results/benchmarks/README.md

@@ -37,3 +37,12 @@ def test_every_page_is_in_the_site_navigation():
     nav = (ROOT / "mkdocs.yml").read_text()
     pages = [p.relative_to(DOCS).as_posix() for p in DOCS.rglob("*.md")]
     assert pages and all(page in nav for page in pages), [page for page in pages if page not in nav]
+
+
+def test_every_study_page_and_doc_is_in_the_sites_nav():
+    # The strict build fails on a page left out of the nav; this says which, without building.
+    nav = (ROOT / "mkdocs.yml").read_text()
+    pages = [f"results/{page.parent.name}/README.md" for page in sorted((ROOT / "results").glob("*/README.md"))]
+    pages += [page.name for page in sorted(DOCS.glob("*.md"))]
+    missing = [page for page in pages if f": {page}" not in nav]
+    assert not missing, f"mkdocs.yml's nav lacks {missing}"

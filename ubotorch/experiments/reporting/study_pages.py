@@ -251,7 +251,7 @@ PAGES: Dict[str, StudyPage] = {
         "smallest, the thumb down (`simulators.objects.side_wrap_placement`), and the guarded approach that moves "
         "the open hand along the palm normal until it touches (`Placement.approach = \"contact\"`); the seeds of "
         f"the default placement's runs; {_PAIRED}.",
-        ("ubotorch reproduce hold-rule --runs 10 --workers 2 --out results/grasp_hold_rule",
+        ("ubotorch reproduce hold-rule --runs 20 --workers 2 --out results/grasp_hold_rule",
          "ubotorch validate results/grasp_hold_rule --trials 20 --workers 2"),
         (_reading, physics.placement_comparison_section, _validation,
          _embedded("table.md", "BO against UBO on the hold margin"))),

@@ -37,6 +37,8 @@ from ubotorch.experiments.studies import robust
 from ubotorch.experiments.studies.protocols import ROBUST
 from ubotorch.loop.records import write_atomically
 
+#: The first pilot's arms (the default of ``--methods``); the answer pilot's are the others.
+FIRST_PILOT = ("bo", "ubo-unscented", "ubo-continuous", "ubo-continuous-dimscaled")
 METHODS = {
     "bo": PRESETS["bo"].replace(boundary="extend", sigma_point_boundary=None, hyperparameters="map"),
     "ubo-unscented": LoopConfig(hyperparameters="map", incumbent="unscented", lengthscale_floor="none"),
@@ -84,9 +86,7 @@ def summary(runs: list) -> dict:
 
 
 def _run_task(task: tuple) -> dict:
-    import torch as _torch
-
-    _torch.set_num_threads(1)  # one thread per worker, as the study's runs
+    torch.set_num_threads(1)  # one thread per worker, as the study's runs
     return run_one(*task)
 
 
@@ -96,7 +96,7 @@ def main() -> None:
     parser.add_argument("--problems", nargs="+", default=["peak4", "hartmann6"], choices=sorted(robust.FUNCTIONS))
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--iters", type=int, default=0, help="BO iterations (0: the robust study's budget)")
-    parser.add_argument("--methods", nargs="+", default=list(METHODS)[:4], choices=list(METHODS))
+    parser.add_argument("--methods", nargs="+", default=list(FIRST_PILOT), choices=list(METHODS))
     parser.add_argument("--workers", type=int, default=1, help="runs at once (processes)")
     args = parser.parse_args()
     out = Path(args.out)

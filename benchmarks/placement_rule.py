@@ -27,13 +27,11 @@ from typing import Any, Dict
 import numpy as np
 
 
-
 def _placements(name: str) -> Dict[str, Any]:
-    from simulators.objects.resolve import resolve_object
     from simulators.objects.catalog import default_placement
-    from simulators.objects.placement_rules import side_wrap_placement
+    from simulators.objects.placement_rules import side_wrap_for
 
-    rules = {"default": default_placement(name), "side-wrap": side_wrap_placement(resolve_object(name)[2])}
+    rules = {"default": default_placement(name), "side-wrap": side_wrap_for(name)}
     return {**rules, **{f"{label}, contact": rule.override(approach="contact") for label, rule in rules.items()}}
 
 

@@ -68,6 +68,7 @@ class MuJoCoGraspValidator(DynamicGraspValidator):
     # MuJoCo's steps of the trial (``DynamicGraspValidator.simulate`` runs them); the state is
     # the carrier's start pose, 4 x 4.
     _failure = "dynamic simulation (mujoco):"
+    _renderer = None  # the open camera of a pictured trial
 
     def _start(self, result) -> np.ndarray:
         """Set the start state of ``result``'s trial; the carrier's start pose (``4 x 4``)."""
@@ -132,9 +133,9 @@ class MuJoCoGraspValidator(DynamicGraspValidator):
         return lambda: self._renderer(self.world.data)
 
     def _close_camera(self) -> None:
-        renderer, self._renderer = getattr(self, "_renderer", None), None
-        if renderer is not None:
-            renderer.close()
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
 
 
 class _Pictures:

@@ -10,6 +10,6 @@ __all__, __getattr__, __dir__ = lazy_exports(__name__, {
     "catalog": ("APPROACHES", "MESH_OBJECTS", "OBJECT_NAMES", "Placement", "default_placement", "mesh_object_file"),
     "shapes": ("load_mesh", "make_object"),
     "bounding_box": ("Facet", "OrientedBoundingBox"),
-    "placement_rules": ("side_wrap_placement",),
+    "placement_rules": ("side_wrap_placement", "side_wrap_for"),
     "resolve": ("resolve_object",),
 }, globals())

@@ -22,7 +22,7 @@ import numpy as np
 
 from simulators.objects.catalog import Placement
 
-__all__ = ["side_wrap_placement"]
+__all__ = ["side_wrap_placement", "side_wrap_for"]
 
 # Extents that differ by less than this (m) are a tie (a body of revolution's round sides).
 _TIE = 1e-6
@@ -68,3 +68,14 @@ def side_wrap_placement(obb: Any, up: Sequence[float] = (0.0, 0.0, 1.0), base: O
             best = (span, i, thumb)
     base = Placement() if base is None else base
     return replace(base, facet=best[1], thumb=best[2])
+
+
+def side_wrap_for(obj: Any, base: Optional[Placement] = None) -> Placement:
+    """:func:`side_wrap_placement` of an object given by name, mesh file or mesh, standing upright.
+
+    Raises:
+        ValueError, FileNotFoundError: as ``simulators.objects.resolve.resolve_object``.
+    """
+    from simulators.objects.resolve import resolve_object
+
+    return side_wrap_placement(resolve_object(obj)[2], base=base)

@@ -97,10 +97,9 @@ def build_objective(options: GraspJobOptions):
 
     placement = None
     if options.placement == "side-wrap":
-        from simulators.objects.placement_rules import side_wrap_placement
-        from simulators.objects.resolve import resolve_object
+        from simulators.objects.placement_rules import side_wrap_for
 
-        placement = side_wrap_placement(resolve_object(options.object)[2])
+        placement = side_wrap_for(options.object)
     return GraspObjective(options.object, dims=options.dims, placement=placement, facet=options.facet,
                           thumb=options.thumb, metric=options.metric, approach=options.approach)
 

@@ -12,7 +12,8 @@ from typing import Any, Dict, List, Optional
 from .study_tables import format_number, format_p, read_json
 
 __all__ = ["METRIC_COLUMNS", "disagreement_table", "engine_agreement_table", "lift_and_shake_section",
-           "metric_check_section", "metric_table", "placement_comparison_section", "placement_rule_section", "placement_rule_table",
+           "metric_check_section", "metric_table", "placement_comparison_section", "placement_rule_section",
+           "placement_rule_table",
            "solver_settings_section", "solver_settings_table", "sweep_table"]
 
 

@@ -26,24 +26,25 @@ from ubotorch.experiments.framework.spec import Problem
 
 __all__ = ["hold_objects", "make_problem", "make_report"]
 
+#: Every problem of the two hold studies (the object's own placement and the rule's).
+_PROTOCOLS = {**HOLD, **HOLD_RULE}
+
 
 def make_problem(name: str) -> Problem:
     """The problem ``<object>~hold`` of ``protocols.HOLD`` or ``<object>~hold~side-wrap`` of ``protocols.HOLD_RULE``."""
     from simulators import GraspObjective
     from simulators.grasp.physical import physical_noise
 
-    protocols = {**HOLD, **HOLD_RULE}
-    if name not in protocols:
-        raise ValueError(f"problem must be one of {sorted(protocols)}, got {name!r}")
-    protocol = protocols[name]
+    if name not in _PROTOCOLS:
+        raise ValueError(f"problem must be one of {sorted(_PROTOCOLS)}, got {name!r}")
+    protocol = _PROTOCOLS[name]
     options = dict(protocol.simulator)
     noise, dims = options.pop("noise"), int(options.pop("dims"))
     obj = name.split("~")[0]
     if options.pop("placement", None) == "side-wrap":
-        from simulators.objects.placement_rules import side_wrap_placement
-        from simulators.objects.resolve import resolve_object
+        from simulators.objects.placement_rules import side_wrap_for
 
-        options["placement"] = side_wrap_placement(resolve_object(obj)[2])
+        options["placement"] = side_wrap_for(obj)
     objective = GraspObjective(obj, dims=dims, **options)
     model = physical_noise(objective.simulator, noise)
     on_failure = float(GRASP_LOOP["on_failure"])
@@ -73,7 +74,7 @@ def hold_objects(out_dir: Union[str, Path], summary: Dict[str, Any]) -> Dict[str
     check = _read(out_dir, "metrics.json").get("objects", {})
     validation = _read(out_dir, "validation.json").get("problems", {})
     objects: Dict[str, Any] = {}
-    for problem in [p for p in {**HOLD, **HOLD_RULE} if p in summary]:
+    for problem in [p for p in _PROTOCOLS if p in summary]:
         name = problem.split("~")[0]
         metrics = check.get(name, {})
         validated = validation.get(problem, {})
@@ -94,4 +95,4 @@ def make_report(out_dir: Union[str, Path]) -> Dict[str, Any]:
     from ubotorch.experiments.reporting.report import make_report as standard_report
 
     summary = standard_report(out_dir, annotate=hold_objects)
-    return {**summary, "problems": {problem: summary[problem] for problem in {**HOLD, **HOLD_RULE} if problem in summary}}
+    return {**summary, "problems": {problem: summary[problem] for problem in _PROTOCOLS if problem in summary}}

@@ -250,7 +250,8 @@ PAGES: Dict[str, StudyPage] = {
         "bounding box by one rule for every object: the palm on the side facet whose horizontal extent is the "
         "smallest, the thumb down (`simulators.objects.side_wrap_placement`), and the guarded approach that moves "
         "the open hand along the palm normal until it touches (`Placement.approach = \"contact\"`); the seeds of "
-        f"the default placement's runs; {_PAIRED}.",
+        f"the default placement's runs; {_PAIRED}. `runs/` holds every run file (the report reads only these); the "
+        "loop logs are left out to keep `results/` small, and the same command with the same seeds makes them again.",
         ("ubotorch reproduce hold-rule --runs 20 --workers 2 --out results/grasp_hold_rule",
          "ubotorch validate results/grasp_hold_rule --trials 20 --workers 2"),
         (_reading, physics.placement_comparison_section, _validation,

@@ -74,7 +74,7 @@ class MuJoCoGraspValidator(DynamicGraspValidator):
         """Set the start state of ``result``'s trial; the carrier's start pose (``4 x 4``)."""
         world, model, data = self.world, self.world.model, self.world.data
         mujoco.mj_resetData(model, data)
-        palm = np.asarray(result.hand_pose, dtype=np.float64) @ self.simulator.link_in_base
+        palm = self.simulator.link_pose(result.hand_pose)
         quat = Rotation.from_matrix(palm[:3, :3]).as_quat()
         wxyz = [quat[3], quat[0], quat[1], quat[2]]
         data.qpos[world.palm_qpos:world.palm_qpos + 7] = [*palm[:3, 3], *wxyz]

@@ -241,11 +241,8 @@ class DynamicGraspValidator:
                            self.shifted(angles, -self.protocol.backoff), *self.motors(angles), self.item, self.protocol)
 
     def _start(self, result) -> World:
-        """The trial's world, its carrier's start pose kept for :meth:`_carry`."""
-        world = self._build(result)
-        origin, self._orientation = p.getBasePositionAndOrientation(world.hand, physicsClientId=self.client)
-        self._origin = np.asarray(origin)
-        return world
+        """The trial's world (it carries the carrier's start pose for :meth:`_carry`)."""
+        return self._build(result)
 
     def _step(self, world: World) -> None:
         """One simulation step, the finger joints kept within their limits."""
@@ -268,14 +265,14 @@ class DynamicGraspValidator:
         return contact_force(self.client, world.hand, world.body)
 
     def _carry(self, world: World, offset: np.ndarray) -> None:
-        p.changeConstraint(world.carrier, (self._origin + offset).tolist(), jointChildFrameOrientation=self._orientation,
+        p.changeConstraint(world.carrier, (world.origin + offset).tolist(), jointChildFrameOrientation=world.orientation,
                            maxForce=self.protocol.hand_force, physicsClientId=self.client)
 
     def _touching_hand(self, world: World) -> bool:
         return bool(p.getContactPoints(world.hand, world.body, physicsClientId=self.client))
 
     def _lifted(self, world: World) -> float:
-        return p.getBasePositionAndOrientation(world.hand, physicsClientId=self.client)[0][2] - self._origin[2]
+        return p.getBasePositionAndOrientation(world.hand, physicsClientId=self.client)[0][2] - world.origin[2]
 
     def _open_camera(self, camera, size: int):
         """A callable taking a picture of the world now (``size x size x 3`` uint8)."""

@@ -51,12 +51,15 @@ class ObjectBody(NamedTuple):
 
 
 class World(NamedTuple):
-    """Ids of one trial's bodies: ``hand``, ``body`` (the object), ``carrier`` (the hand's constraint), ``table``."""
+    """One trial's bodies: ids ``hand``, ``body`` (the object), ``carrier`` (the hand's constraint),
+    ``table``; the carrier's start pose ``origin`` ``(3,)`` and ``orientation`` ``[x, y, z, w]``."""
 
     hand: int
     body: int
     carrier: int
     table: int
+    origin: np.ndarray
+    orientation: tuple
 
 
 def lowest_point(parts: Path) -> float:
@@ -127,7 +130,7 @@ def build_world(cid: int, urdf: Path, hand_pose: np.ndarray, start: Sequence[flo
     carrier = p.createConstraint(hand, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0], [0, 0, 0], position,
                                  childFrameOrientation=orientation, physicsClientId=cid)
     p.changeConstraint(carrier, maxForce=protocol.hand_force, physicsClientId=cid)
-    return World(hand, body, carrier, table)
+    return World(hand, body, carrier, table, np.asarray(position), orientation)
 
 
 def contact_force(cid: int, hand: int, body: int) -> np.ndarray:

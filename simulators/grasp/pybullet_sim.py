@@ -99,10 +99,10 @@ class PyBulletGraspSimulator:
         self._open = self.synergy.preset.numpy().copy()
         self.client = -1
         self.connect()
-        # PyBullet puts the base's inertial (centre-of-mass) frame, not its URDF link frame, where
-        # _set_hand asks; the link frame then sits at pose · link_in_base (27.8 mm along the
-        # fingers for the iCub hand). The grasp poses keep that convention (every committed grasp
-        # number was made with it); code that needs the real palm uses palm_in_base.
+        # A hand pose is the pose PyBullet takes for the base: its inertial (centre-of-mass) frame,
+        # 27.8 mm along the fingers from the URDF base link for the iCub hand. The poses keep that
+        # convention because moving the search box's poses by a rounding error already changes
+        # every BO answer; link_pose is the one conversion to the FK's frames.
         position, orientation = p.getDynamicsInfo(self.hand_id, -1, physicsClientId=self.client)[3:5]
         inertial = np.eye(4)
         inertial[:3, :3] = Rotation.from_quat(orientation).as_matrix()
@@ -113,12 +113,17 @@ class PyBulletGraspSimulator:
         if metric == "hold-margin":
             from simulators.quality.hold_margin import HoldMarginScorer
 
-            self._hold = HoldMarginScorer(self.hand, self.mesh, self.link_in_base, hold_settings)
+            self._hold = HoldMarginScorer(self.hand, self.mesh, hold_settings)
+
+    def link_pose(self, hand_pose) -> np.ndarray:
+        """``... x 4 x 4``: the hand's URDF base link (the frame of its FK) at hand pose(s)
+        ``hand_pose`` (``... x 4 x 4``, PyBullet's base frame): ``hand_pose · link_in_base``."""
+        return np.asarray(hand_pose, dtype=np.float64) @ self.link_in_base
 
     @property
     def palm_in_base(self) -> torch.Tensor:
         """``4 x 4`` (float64): where the hand's palm frame really is relative to a pose given to
-        ``grasp_at`` (``link_in_base · HandKinematics.palm_frame``)."""
+        ``grasp_at`` (``link_in_base · HandKinematics.palm_frame``, as :meth:`link_pose`)."""
         return torch.as_tensor(self.link_in_base) @ self.hand.palm_frame.to(torch.float64)
 
     @property
@@ -377,7 +382,7 @@ class PyBulletGraspSimulator:
         points = np.array([c.point for c in contacts])
         normals = np.array([c.normal for c in contacts])
         if self._hold is not None:
-            score = self._hold([c.link for c in contacts], points, normals, joints, pose)
+            score = self._hold([c.link for c in contacts], points, normals, joints, self.link_pose(pose))
         else:
             score = evaluate_grasp_quality(points, normals, self.wrench_space, metric=self.metric)
         return self._result(params, pose, joints, contacts, score)

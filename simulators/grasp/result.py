@@ -40,7 +40,8 @@ class GraspResult:
         num_contacts: ``len(contacts)``.
         contacts: the contacts at the final pose.
         joint_angles: ``(11,)`` final joint angles (``HandKinematics.joint_names`` order).
-        hand_pose: ``4 x 4`` hand base pose in the object frame.
+        hand_pose: ``4 x 4`` hand base pose in the object frame, as PyBullet takes it (the base's
+            inertial frame; ``PyBulletGraspSimulator.link_pose`` gives the URDF base link's).
         collided_at_approach: the open hand already intersects the object.
         params: the normalised parameters the grasp was made from.
         object_mesh: the grasped object (shared, not copied), so the result alone can be rendered.

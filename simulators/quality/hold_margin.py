@@ -327,33 +327,30 @@ class HoldMarginScorer:
     """The ``"hold-margin"`` quality of a simulated hand's contacts, whichever closing made them.
 
     Needs only what any closing gives: each contact's link, point and normal in the object's
-    frame, the joint angles and the hand base's pose there; the Jacobians come from the hand's
+    frame, the joint angles and the pose of the hand's URDF base link there; the Jacobians come from the hand's
     chain (``kinematics.jacobian.HandJacobian``, one forward-kinematics call per grasp).
 
     Args:
         hand: the ``kinematics.HandKinematics`` of the simulated hand.
         mesh: the object's watertight mesh (its frame is the world's, gravity along −z).
-        link_in_base: ``4 x 4`` pose of the hand's URDF base frame in the frame the simulator
-            places (``PyBulletGraspSimulator.link_in_base``; identity when they coincide).
         settings: the ``HoldSettings`` (None: defaults).
     """
 
-    def __init__(self, hand: Any, mesh: Any, link_in_base: Optional[np.ndarray] = None,
-                 settings: Optional[HoldSettings] = None) -> None:
+    def __init__(self, hand: Any, mesh: Any, settings: Optional[HoldSettings] = None) -> None:
         from kinematics.jacobian import HandJacobian
 
         self.jacobian = HandJacobian(hand)
         self.mesh, self.settings = mesh, HoldSettings() if settings is None else settings
-        self.link_in_base = np.eye(4) if link_in_base is None else np.asarray(link_in_base, dtype=np.float64)
         # Once per object (a mesh without a volume fails here, not per grasp).
         self.mass, self.center_of_mass = object_mass(mesh, self.settings.density)
         self.load_names, self.loads = lift_and_shake_loads(self.mass, self.settings)
 
     def __call__(self, links: Sequence[str], points: Any, normals: Any, joint_angles: Any,
-                 hand_pose: Any) -> GraspQuality:
-        """The ``GraspQuality`` (``hold`` set) of contacts on ``links`` at ``points`` (``k x 3``)."""
+                 link_pose: Any) -> GraspQuality:
+        """The ``GraspQuality`` (``hold`` set) of contacts on ``links`` at ``points`` (``k x 3``),
+        the base link at ``link_pose`` (``4 x 4``, ``PyBulletGraspSimulator.link_pose``)."""
         points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        base = np.asarray(hand_pose, dtype=np.float64) @ self.link_in_base
+        base = np.asarray(link_pose, dtype=np.float64)
         jacobians = self.jacobian(np.asarray(joint_angles, dtype=np.float64), list(links), points, base)
         margin = hold_margin(points, normals, jacobians, self.center_of_mass, self.loads, self.settings,
                              load_names=self.load_names, joint_names=self.jacobian.joint_names)

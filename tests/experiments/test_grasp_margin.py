@@ -56,9 +56,9 @@ def test_a_simox_job_records_the_margin_too():
     record = hold_record(objective, x)
     simulator = objective.simulator
     result = simulator.grasp(x)
-    scorer = HoldMarginScorer(simulator.hand, simulator.mesh, simulator.link_in_base, HoldSettings())
+    scorer = HoldMarginScorer(simulator.hand, simulator.mesh, HoldSettings())
     expected = scorer([c.link for c in result.contacts], [c.point for c in result.contacts],
-                      [c.normal for c in result.contacts], result.joint_angles, result.hand_pose).hold
+                      [c.normal for c in result.contacts], result.joint_angles, simulator.link_pose(result.hand_pose)).hold
     assert record["alpha"] == pytest.approx(expected.alpha, rel=1e-9)
     assert record["binding_joint"] == expected.binding_joint
 

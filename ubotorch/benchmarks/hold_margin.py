@@ -102,7 +102,7 @@ def _batched_margin(simulator, scored, hold_quality) -> Dict[str, float]:
     links = [c.link for r in scored for c in r.contacts]
     points = np.array([c.point for r in scored for c in r.contacts])
     index = np.repeat(np.arange(len(scored)), [len(r.contacts) for r in scored])
-    bases = np.array([r.hand_pose for r in scored]) @ scorer.link_in_base
+    bases = simulator.link_pose(np.array([r.hand_pose for r in scored]))
     joints = np.array([r.joint_angles for r in scored])
     start = time.perf_counter()
     jacobians = scorer.jacobian(joints, links, points, bases, grasp_index=index)

@@ -119,9 +119,9 @@ def test_no_grasp_results_are_complete(bottle):
     assert result.hand_pose.shape == (4, 4) and result.joint_angles.shape == (11,)
 
 
-def test_link_in_base_is_where_pybullet_puts_the_hand(bottle):
-    """PyBullet places the base's inertial frame: the FK's links, moved by link_in_base, are
-    PyBullet's link frames (1e-6 m), for a pose and joint angles that are not the identity."""
+def test_link_pose_is_where_pybullet_puts_the_hand(bottle):
+    """PyBullet places the base's inertial frame: the FK's links at link_pose are PyBullet's
+    link frames (1e-6 m), for a pose and joint angles that are not the identity."""
     import torch
     from scipy.spatial.transform import Rotation
 
@@ -135,7 +135,7 @@ def test_link_in_base_is_where_pybullet_puts_the_hand(bottle):
     for name, index in bottle._link_index.items():
         if index < 0 or name not in frames:
             continue
-        expected = (pose @ bottle.link_in_base @ frames[name][0].double().numpy())[:3, 3]
+        expected = (bottle.link_pose(pose) @ frames[name][0].double().numpy())[:3, 3]
         state = p.getLinkState(bottle.hand_id, index, computeForwardKinematics=True, physicsClientId=bottle.client)
         np.testing.assert_allclose(state[4], expected, atol=1e-6)
         checked += 1
@@ -143,4 +143,5 @@ def test_link_in_base_is_where_pybullet_puts_the_hand(bottle):
     # The iCub hand's inertial origin is 29 mm from its link frame, so the offset is not a no-op.
     assert np.linalg.norm(bottle.link_in_base[:3, 3]) > 0.02
     palm = bottle.palm_in_base.numpy()
-    np.testing.assert_allclose(palm, bottle.link_in_base @ bottle.hand.palm_frame.double().numpy())
+    np.testing.assert_allclose(pose @ palm, bottle.link_pose(pose) @ bottle.hand.palm_frame.double().numpy())
+    np.testing.assert_array_equal(bottle.link_pose(np.stack([pose, pose]))[1], bottle.link_pose(pose))

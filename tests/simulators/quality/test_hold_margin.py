@@ -157,10 +157,10 @@ def holding_grasp(glass):
 
 def rescored(glass, result, **changes):
     settings = HoldSettings(**changes)
-    scorer = hm.HoldMarginScorer(glass.hand, glass.mesh, glass.link_in_base, settings)
+    scorer = hm.HoldMarginScorer(glass.hand, glass.mesh, settings)
     contacts = result.contacts
     return scorer([c.link for c in contacts], [c.point for c in contacts], [c.normal for c in contacts],
-                  result.joint_angles, result.hand_pose).hold
+                  result.joint_angles, glass.link_pose(result.hand_pose)).hold
 
 
 def test_simulated_grasp_reports_the_margin(glass, holding_grasp):

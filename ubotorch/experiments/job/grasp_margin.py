@@ -22,7 +22,7 @@ def _scorer(objective) -> Any:
     if getattr(objective, "_hold_scorer", None) is None:
         from simulators.quality.hold_margin import HoldMarginScorer
 
-        objective._hold_scorer = HoldMarginScorer(simulator.hand, simulator.mesh, simulator.link_in_base)
+        objective._hold_scorer = HoldMarginScorer(simulator.hand, simulator.mesh)
     return objective._hold_scorer
 
 
@@ -49,7 +49,7 @@ def hold_record(objective, x: List[float]) -> Dict[str, Any]:
         hold = result.hold
     else:
         hold = scorer([c.link for c in contacts], [c.point for c in contacts], [c.normal for c in contacts],
-                      result.joint_angles, result.hand_pose).hold
+                      result.joint_angles, objective.simulator.link_pose(result.hand_pose)).hold
     record = {"alpha": 0.0, "binding_load": None, "binding_joint": None, "capped": False} if hold is None \
         else hold.to_dict()
     record.pop("status", None)

@@ -174,10 +174,10 @@ def plot_sigma_points(job, path: os.PathLike) -> None:
     poses = sigma_hand_poses(job)
     hand = simulator.hand
     tips = torch.stack([f[0, :3, 3] for f in hand.fingertip_frames(simulator.synergy.preset.reshape(1, -1)).values()])
-    # palm centre and 4 tips in the link frame, then where PyBullet puts them for a base pose
+    # palm centre and 4 tips in the base link's frame, placed by the links of the poses
     local = torch.cat([hand.palm_frame[:3, 3].reshape(1, 3), tips]).numpy()
-    local = local @ simulator.link_in_base[:3, :3].T + simulator.link_in_base[:3, 3]
-    points = np.einsum("pij,kj->pki", poses[:, :3, :3], local) + poses[:, None, :3, 3]  # P x 5 x 3
+    links = simulator.link_pose(poses)
+    points = np.einsum("pij,kj->pki", links[:, :3, :3], local) + links[:, None, :3, 3]  # P x 5 x 3
     facet = simulator.obb.facet(simulator.facet)
     axes_uvn = np.stack([facet.u_axis, facet.v_axis, facet.normal])
     uvn = (points - points[0, 0]) @ axes_uvn.T * 1000.0  # mm, from the nominal palm centre

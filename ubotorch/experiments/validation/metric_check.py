@@ -64,7 +64,7 @@ def score_metrics(simulator, scorer, result) -> Dict[str, float]:
     margin = 0.0
     if len(contacts) >= 2 and not result.collided_at_approach:
         margin = float(scorer([c.link for c in contacts], [c.point for c in contacts], [c.normal for c in contacts],
-                              result.joint_angles, result.hand_pose).quality)
+                              result.joint_angles, simulator.link_pose(result.hand_pose)).quality)
     return {"hold_margin": margin, "ferrari_canny": float(result.epsilon), "simox_volume": float(result.volume),
             "force_closure": float(bool(result.force_closure))}
 
@@ -96,7 +96,7 @@ def _check_object(name: str, grasps: int, trials: int, noise: float, seed: int, 
         return name
     simulator = PyBulletGraspSimulator(name)
     validator = DynamicGraspValidator(simulator, protocol, cache_dir)
-    scorer = HoldMarginScorer(simulator.hand, simulator.mesh, simulator.link_in_base)
+    scorer = HoldMarginScorer(simulator.hand, simulator.mesh)
     rng = np.random.default_rng(derive_seed("metric-check", name, seed))
     try:
         index = 0

@@ -28,6 +28,7 @@ from torch import nn
 __all__ = [
     "FINGERS",
     "HandKinematics",
+    "link_meshes",
     "resolve_hand_urdf",
 ]
 
@@ -98,7 +99,7 @@ def write_cached_urdf(text: str, model: str, cache_dir: Optional[os.PathLike] = 
     return target
 
 
-def _link_meshes(urdf_text: str) -> Dict[str, trimesh.Trimesh]:
+def link_meshes(urdf_text: str) -> Dict[str, trimesh.Trimesh]:
     """Collision mesh of every link, expressed in the link's URDF frame."""
     meshes = {}
     for link in ET.fromstring(urdf_text).iter("link"):
@@ -148,7 +149,7 @@ class HandKinematics(nn.Module):
         self.register_buffer("lower", torch.tensor(lower, dtype=dtype))
         self.register_buffer("upper", torch.tensor(upper, dtype=dtype))
 
-        meshes = _link_meshes(text)
+        meshes = link_meshes(text)
         palm = meshes[_PALM_LINK]
         # The palm's skin is the set of faces looking along the approach direction; its area
         # weighted centroid (x, y) at the lowest z is where an object meets the palm.

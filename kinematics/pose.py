@@ -47,7 +47,8 @@ class GraspPose(nn.Module):
 
     With ``(dx, dy, dz, rx, ry, rz)`` (missing trailing ones at their neutral 0.5):
 
-    ``p = c + (2dx−1)·h_u·u + (2dy−1)·h_v·v + (standoff + (2dz−1)·dz_range)·n``,
+    ``p = c + (2dx−1)·r_u·u + (2dy−1)·r_v·v + (standoff + (2dz−1)·dz_range)·n``, with ``r`` the
+    facet's half extents ``h`` except along the thumb's axis, ``max(h − inset, 0)``,
     ``R = R₀ · Rx(θx) Ry(θy) Rz(θz)`` with ``θ = (2r−1)·angle_range`` and
     ``R₀ = [(−t)×n, −t, n]`` (hand x, y, z axes: the palm, facing hand −z, looks into the facet and
     the thumb, on hand −y, points along ``t``), and ``T_base = [R, p; 0, 1] · T_base_grasp⁻¹``,
@@ -65,19 +66,22 @@ class GraspPose(nn.Module):
         angle_range: half range (rad) of the angles, π/4 as in the authors' code.
         reach: grasp centre offset (m) from the palm centre along hand x (the fingers).
         lateral: grasp centre offset (m) from the palm centre along hand y.
+        inset: how far (m) the grasp centre's range keeps inside the facet's edges along the
+            thumb's axis, the one the fingers spread along (0: the whole facet, the paper's; a
+            facet narrower than twice the inset keeps the centre on its middle line).
     """
 
     def __init__(self, center, normal, u_axis, v_axis, half_u: float, half_v: float,
                  palm_offset: torch.Tensor, thumb: int = 0, dims: int = 2, standoff: float = 0.02,
                  dz_range: float = 0.02, angle_range: float = math.pi / 4, reach: float = 0.0,
-                 lateral: float = 0.0) -> None:
+                 lateral: float = 0.0, inset: float = 0.0) -> None:
         super().__init__()
         if isinstance(dims, bool) or not isinstance(dims, int) or not 2 <= dims <= 6:
             raise ValueError(f"dims must be an integer in 2..6, got {dims!r}")
         if isinstance(thumb, bool) or not isinstance(thumb, int) or not 0 <= thumb <= 3:
             raise ValueError(f"thumb must be an integer in 0..3, got {thumb!r}")
-        if not standoff >= 0 or not dz_range >= 0 or not angle_range >= 0:
-            raise ValueError("standoff, dz_range and angle_range must be non-negative")
+        if not standoff >= 0 or not dz_range >= 0 or not angle_range >= 0 or not inset >= 0:
+            raise ValueError("standoff, dz_range, angle_range and inset must be non-negative")
         as64 = lambda value: torch.as_tensor(value, dtype=torch.float64).clone()  # noqa: E731
         normal, u_axis, v_axis = as64(normal), as64(u_axis), as64(v_axis)
         thumb_dir = (u_axis, v_axis, -u_axis, -v_axis)[thumb]
@@ -89,7 +93,11 @@ class GraspPose(nn.Module):
         self.register_buffer("normal", normal)
         self.register_buffer("u_axis", u_axis)
         self.register_buffer("v_axis", v_axis)
-        self.register_buffer("half_extents", as64([half_u, half_v]))
+        self.inset = float(inset)
+        half = [float(half_u), float(half_v)]
+        if self.inset:
+            half[thumb % 2] = max(half[thumb % 2] - self.inset, 0.0)
+        self.register_buffer("half_ranges", as64(half))
         self.register_buffer("rotation0", rotation)
         grasp_frame = as64(palm_offset)
         grasp_frame[0, 3] += reach
@@ -131,7 +139,7 @@ class GraspPose(nn.Module):
         """Grasp-centre frames ``B x 4 x 4`` in the object frame for params ``B x dims``: ``[R, p; 0, 1]``
         above (the palm frame itself when ``reach = lateral = 0``)."""
         full = 2.0 * self.full_params(params) - 1.0
-        offset = (full[:, :1] * self.half_extents[0] * self.u_axis + full[:, 1:2] * self.half_extents[1] * self.v_axis
+        offset = (full[:, :1] * self.half_ranges[0] * self.u_axis + full[:, 1:2] * self.half_ranges[1] * self.v_axis
                   + (self.standoff + full[:, 2:3] * self.dz_range) * self.normal)
         poses = torch.zeros(full.shape[0], 4, 4, dtype=full.dtype, device=full.device)
         poses[:, :3, :3] = self.rotation0 @ euler_angles_to_matrix(full[:, 3:] * self.angle_range, "XYZ")

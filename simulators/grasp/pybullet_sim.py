@@ -53,7 +53,7 @@ class PyBulletGraspSimulator:
         metric: ``"simox"``, ``"ferrari-canny"`` or ``"hold-margin"`` (``simulators.quality``).
         placement: where the hand goes (``None``: ``default_placement`` of the object's name).
         dims: number of pose parameters, 2..6 (``kinematics.GraspPose``).
-        facet, thumb, reach, lateral, standoff, opposition, dz_range, angle_range, approach: overrides
+        facet, thumb, reach, lateral, standoff, opposition, dz_range, angle_range, approach, inset: overrides
             of the placement's fields (``None``: keep), see ``simulators.objects.catalog.Placement``.
         step: fine closing step (rad) of each finger's widest-range joint (the authors' 0.01;
             Simox's default is 0.02).
@@ -70,7 +70,7 @@ class PyBulletGraspSimulator:
                  thumb: Optional[int] = None, *, reach: Optional[float] = None, lateral: Optional[float] = None,
                  standoff: Optional[float] = None, opposition: Optional[float] = None,
                  dz_range: Optional[float] = None, angle_range: Optional[float] = None,
-                 approach: Optional[str] = None, step: float = 0.01,
+                 approach: Optional[str] = None, inset: Optional[float] = None, step: float = 0.01,
                  contact_distance: float = 0.003, hand: Optional[HandKinematics] = None, hold_settings=None) -> None:
         if metric not in METRICS:
             raise ValueError(f"metric must be one of {', '.join(METRICS)}, got {metric!r}")
@@ -84,7 +84,7 @@ class PyBulletGraspSimulator:
         base = placement if placement is not None else default_placement(self.object_name)
         self.placement: Placement = base.override(facet=facet, thumb=thumb, reach=reach, lateral=lateral,
                                                   standoff=standoff, opposition=opposition, dz_range=dz_range,
-                                                  angle_range=angle_range, approach=approach)
+                                                  angle_range=angle_range, approach=approach, inset=inset)
         self.metric, self.dims = metric, dims
         self.step, self.contact_distance = float(step), float(contact_distance)
         self.hand = hand if hand is not None else HandKinematics()
@@ -93,7 +93,7 @@ class PyBulletGraspSimulator:
         self.pose = GraspPose.from_obb(self.obb, facet=where.facet, thumb=where.thumb, dims=dims,
                                        palm_offset=self.hand.palm_frame, standoff=where.standoff,
                                        dz_range=where.dz_range, angle_range=where.angle_range, reach=where.reach,
-                                       lateral=where.lateral)
+                                       lateral=where.lateral, inset=where.inset)
         # The wrench space normaliser is built once per mesh (cached by simulators.quality).
         self.wrench_space = object_wrench_space(self.mesh)
         self._open = self.synergy.preset.numpy().copy()

@@ -54,7 +54,8 @@ class Placement:
     The hand's grasp centre, the palm-skin point ``reach`` metres from the palm centre along the
     fingers (hand x) and ``lateral`` along hand y, goes to the point ``(dx, dy)`` of the facet at
     ``standoff + (2dz − 1)·dz_range`` from its plane, tilted by ``(2r − 1)·angle_range`` about each
-    axis for the rotation parameters; ``opposition`` presets the thumb.
+    axis for the rotation parameters; ``opposition`` presets the thumb. Along the thumb's axis the
+    grasp centre's range keeps ``inset`` inside the facet's edges.
 
     Attributes:
         facet: OBB facet 0..5 the palm faces.
@@ -70,6 +71,8 @@ class Placement:
             ``"contact"`` (from there the open hand moves along its palm normal until it touches the
             object, ``simulators.grasp.approach``; the stand-off and ``dz`` then only set where it
             starts).
+        inset: how far (m) the grasp centre's range keeps inside the facet's edges along the
+            thumb's axis, across which the fingers spread, ≥ 0 (0: the whole facet, the paper's).
 
     Raises:
         ValueError: naming the field that is out of range or not a number.
@@ -84,13 +87,14 @@ class Placement:
     dz_range: float = 0.02
     angle_range: float = math.pi / 4
     approach: str = "fixed"
+    inset: float = 0.0
 
     def __post_init__(self) -> None:
         _check_int("facet", self.facet, 5)
         _check_int("thumb", self.thumb, 3)
         for name in ("reach", "lateral", "opposition"):
             _check_float(name, getattr(self, name), non_negative=False)
-        for name in ("standoff", "dz_range", "angle_range"):
+        for name in ("standoff", "dz_range", "angle_range", "inset"):
             _check_float(name, getattr(self, name), non_negative=True)
         if self.approach not in APPROACHES:
             raise ValueError(f"approach must be one of {', '.join(APPROACHES)}, got {self.approach!r}")

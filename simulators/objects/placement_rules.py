@@ -8,9 +8,12 @@ sees only the oriented bounding box and the world's vertical, the object standin
 horizontally around the object's vertical axis (a power grasp that holds against gravity with
 the fingers and the thumb below). The side facets are the four whose normals are the most
 horizontal (two box axes); of them the rule takes the one the fingers must span the least (its
-horizontal extent, along the fingers), the lower facet index on a tie. Reach, stand-off,
-opposition and the parameter ranges are those of the base placement (``Placement()``'s generic
-values unless given).
+horizontal extent, along the fingers), the lower facet index on a tie. Along the thumb's axis,
+the one the four fingers spread along, the grasp centre keeps half their spread
+(``FINGER_HALF_SPREAD``) inside the facet's edges (``Placement.inset``), so that every finger
+lands on the object; a facet narrower than the fingers keeps them centred on it. Reach,
+stand-off, opposition and the other ranges are those of the base placement (``Placement()``'s
+generic values unless given).
 """
 
 from __future__ import annotations
@@ -22,7 +25,11 @@ import numpy as np
 
 from simulators.objects.catalog import Placement
 
-__all__ = ["side_wrap_placement", "side_wrap_for"]
+__all__ = ["FINGER_HALF_SPREAD", "side_wrap_placement", "side_wrap_for"]
+
+#: Half the width (m) the iCub's four fingers span across the palm, index to little finger, on
+#: their collision meshes (75 mm; the test of this module measures it on the hand's FK).
+FINGER_HALF_SPREAD = 0.0375
 
 # Extents that differ by less than this (m) are a tie (a body of revolution's round sides).
 _TIE = 1e-6
@@ -45,7 +52,7 @@ def side_wrap_placement(obb: Any, up: Sequence[float] = (0.0, 0.0, 1.0), base: O
         base: the placement whose other fields are kept (``None``: ``Placement()``).
 
     Returns:
-        ``base`` with ``facet`` and ``thumb`` set by the rule.
+        ``base`` with ``facet``, ``thumb`` and ``inset`` (``FINGER_HALF_SPREAD``) set by the rule.
 
     Raises:
         ValueError: ``up`` is not a finite non-zero 3-vector.
@@ -67,7 +74,7 @@ def side_wrap_placement(obb: Any, up: Sequence[float] = (0.0, 0.0, 1.0), base: O
         if best is None or span < best[0] - _TIE:
             best = (span, i, thumb)
     base = Placement() if base is None else base
-    return replace(base, facet=best[1], thumb=best[2])
+    return replace(base, facet=best[1], thumb=best[2], inset=FINGER_HALF_SPREAD)
 
 
 def side_wrap_for(obj: Any, base: Optional[Placement] = None) -> Placement:

@@ -56,6 +56,23 @@ def test_dx_dy_span_the_facet(hand):
     assert torch.allclose(palm[1, :3, 3], torch.tensor([0.06, 0.05, 0.15], dtype=torch.float64), atol=1e-12)
 
 
+@pytest.mark.parametrize("thumb", range(4))
+def test_the_inset_keeps_the_grasp_centre_inside_the_edges_along_the_thumb_only(hand, thumb):
+    corners = torch.tensor([[0.0, 0.0], [1.0, 1.0], [0.5, 0.5]], dtype=torch.float64)
+    whole = _pose(hand, thumb=thumb).palm_poses(corners)[:, :3, 3]
+    inset = _pose(hand, thumb=thumb, inset=0.02).palm_poses(corners)[:, :3, 3]
+    along = thumb % 2  # the facet's u (0) or v (1) axis, the thumb's, runs along object x or y
+    half = (0.05, 0.03)
+    reach = inset[1] - inset[0]
+    assert float(reach[along]) == pytest.approx(2 * (half[along] - 0.02))  # 0.02 in from both edges
+    assert float(reach[1 - along]) == pytest.approx(2 * half[1 - along])  # the other axis: the whole facet
+    assert torch.allclose(inset[2], whole[2], atol=1e-15)  # the centre stays
+    # A facet narrower than twice the inset keeps the grasp centre on its middle line.
+    narrow = _pose(hand, thumb=thumb, inset=0.06).palm_poses(corners)[:, :3, 3]
+    assert float((narrow[1] - narrow[0])[along]) == 0.0
+    assert torch.equal(_pose(hand, thumb=thumb, inset=0.0).palm_poses(corners), _pose(hand, thumb=thumb).palm_poses(corners))
+
+
 def test_six_dims_angles_and_dz(hand):
     pose = _pose(hand, dims=6, standoff=0.02, dz_range=0.01)
     neutral = pose.palm_poses(torch.full((1, 6), 0.5, dtype=torch.float64))
@@ -78,7 +95,7 @@ def test_batched_equals_loop(hand):
 
 @pytest.mark.parametrize("kwargs, match", [
     ({"dims": 1}, "dims"), ({"dims": 7}, "dims"), ({"thumb": 4}, "thumb"), ({"thumb": -1}, "thumb"),
-    ({"facet": 6}, "facet"), ({"facet": -1}, "facet"),
+    ({"facet": 6}, "facet"), ({"facet": -1}, "facet"), ({"inset": -0.01}, "inset"),
 ])
 def test_bad_arguments(hand, kwargs, match):
     with pytest.raises(ValueError, match=match):

@@ -4,7 +4,7 @@ from scipy.spatial.transform import Rotation
 
 from simulators.objects.bounding_box import OrientedBoundingBox
 from simulators.objects.catalog import Placement
-from simulators.objects.placement_rules import side_wrap_placement
+from simulators.objects.placement_rules import FINGER_HALF_SPREAD, side_wrap_placement
 
 
 def _box(sizes, rotation=None):
@@ -66,3 +66,30 @@ def test_a_tilted_object_gets_its_most_horizontal_facets():
 def test_a_bad_vertical_is_refused_by_name(up):
     with pytest.raises(ValueError, match="up must be"):
         side_wrap_placement(_box((0.05, 0.04, 0.1)), up=up)
+
+
+def test_the_rule_keeps_every_finger_on_the_facet():
+    obb = _box((0.055, 0.04, 0.11))
+    placement = side_wrap_placement(obb, base=Placement(inset=0.01))
+    assert placement.inset == FINGER_HALF_SPREAD  # the rule's, not the base's
+    with pytest.raises(ValueError, match="inset"):
+        Placement(inset=-0.001)
+
+
+def test_the_finger_half_spread_is_the_hands():
+    """Half the width of the four fingers across the palm, index to little, on their collision meshes."""
+    import torch
+
+    from kinematics import HandKinematics
+    from kinematics.hand import link_meshes
+
+    hand = HandKinematics()
+    frames = hand(torch.zeros(1, hand.num_joints, dtype=torch.float64))
+    to_palm = torch.linalg.inv(hand.palm_frame.to(torch.float64))
+    across = []
+    for name, mesh in link_meshes(hand.urdf_path.read_text()).items():
+        if any(finger in name for finger in ("index", "medium", "pinky")):
+            pose = (to_palm @ frames[name][0].to(torch.float64)).numpy()
+            across.append((mesh.vertices @ pose[:3, :3].T + pose[:3, 3])[:, 1])  # palm y: across the fingers
+    across = np.concatenate(across)
+    assert FINGER_HALF_SPREAD == pytest.approx((across.max() - across.min()) / 2, abs=0.001)

@@ -48,7 +48,7 @@ class GraspPose(nn.Module):
     With ``(dx, dy, dz, rx, ry, rz)`` (missing trailing ones at their neutral 0.5):
 
     ``p = c + (2dx−1)·r_u·u + (2dy−1)·r_v·v + (standoff + (2dz−1)·dz_range)·n``, with ``r`` the
-    facet's half extents ``h`` except along the thumb's axis, ``max(h − inset, 0)``,
+    facet's half extents ``h`` except along the thumb's axis, ``max(h − inset, h / 4)``,
     ``R = R₀ · Rx(θx) Ry(θy) Rz(θz)`` with ``θ = (2r−1)·angle_range`` and
     ``R₀ = [(−t)×n, −t, n]`` (hand x, y, z axes: the palm, facing hand −z, looks into the facet and
     the thumb, on hand −y, points along ``t``), and ``T_base = [R, p; 0, 1] · T_base_grasp⁻¹``,
@@ -67,8 +67,9 @@ class GraspPose(nn.Module):
         reach: grasp centre offset (m) from the palm centre along hand x (the fingers).
         lateral: grasp centre offset (m) from the palm centre along hand y.
         inset: how far (m) the grasp centre's range keeps inside the facet's edges along the
-            thumb's axis, the one the fingers spread along (0: the whole facet, the paper's; a
-            facet narrower than twice the inset keeps the centre on its middle line).
+            thumb's axis, the one the fingers spread along (0: the whole facet, the paper's). The
+            range never shrinks below the facet's middle quarter, so that a facet narrower than
+            the fingers still leaves a parameter to search and to map the pose noise to.
     """
 
     def __init__(self, center, normal, u_axis, v_axis, half_u: float, half_v: float,
@@ -96,7 +97,7 @@ class GraspPose(nn.Module):
         self.inset = float(inset)
         half = [float(half_u), float(half_v)]
         if self.inset:
-            half[thumb % 2] = max(half[thumb % 2] - self.inset, 0.0)
+            half[thumb % 2] = max(half[thumb % 2] - self.inset, 0.25 * half[thumb % 2])
         self.register_buffer("half_ranges", as64(half))
         self.register_buffer("rotation0", rotation)
         grasp_frame = as64(palm_offset)

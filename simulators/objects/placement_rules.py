@@ -11,9 +11,9 @@ horizontal (two box axes); of them the rule takes the one the fingers must span 
 horizontal extent, along the fingers), the lower facet index on a tie. Along the thumb's axis,
 the one the four fingers spread along, the grasp centre keeps half their spread
 (``FINGER_HALF_SPREAD``) inside the facet's edges (``Placement.inset``), so that every finger
-lands on the object; a facet narrower than the fingers keeps them centred on it. Reach,
-stand-off, opposition and the other ranges are those of the base placement (``Placement()``'s
-generic values unless given).
+lands on the object; on a facet narrower than the fingers the centre keeps to its middle
+quarter. Reach, stand-off, opposition and the other ranges are those of the base placement
+(``Placement()``'s generic values unless given).
 """
 
 from __future__ import annotations

@@ -63,3 +63,19 @@ def test_the_rule_study_runs_the_hold_protocol_on_the_side_wrap_rule_with_the_gu
     rule_specs = make_specs(HOLD_RULE, factory, ["glass~hold~side-wrap"], 2)
     default_specs = make_specs(HOLD, factory, ["glass~hold"], 2)
     assert [s.loop.seed for s in rule_specs] == [s.loop.seed for s in default_specs]
+
+
+def test_a_facet_narrower_than_the_fingers_keeps_a_range_the_noise_maps_to():
+    """The drill's side facet is narrower than the four fingers: the rule's grasp centre keeps the
+    facet's middle quarter along the thumb's axis, and the physical noise still has a covariance."""
+    import torch
+
+    from simulators.grasp.physical import physical_noise
+
+    simulator = hold.make_problem("drill~hold~side-wrap").objective.simulator
+    facet, thumb = simulator.obb.facet(simulator.placement.facet), simulator.placement.thumb
+    half = (facet.half_u, facet.half_v)[thumb % 2]
+    assert half < simulator.placement.inset
+    assert float(simulator.pose.half_ranges[thumb % 2]) == pytest.approx(half / 4)
+    covariance = physical_noise(simulator, "joints:0.5deg").centre_covariance
+    assert bool(torch.isfinite(covariance).all()) and float(torch.linalg.eigvalsh(covariance).min()) > 0

@@ -67,9 +67,9 @@ def test_the_inset_keeps_the_grasp_centre_inside_the_edges_along_the_thumb_only(
     assert float(reach[along]) == pytest.approx(2 * (half[along] - 0.02))  # 0.02 in from both edges
     assert float(reach[1 - along]) == pytest.approx(2 * half[1 - along])  # the other axis: the whole facet
     assert torch.allclose(inset[2], whole[2], atol=1e-15)  # the centre stays
-    # A facet narrower than twice the inset keeps the grasp centre on its middle line.
+    # A facet narrower than the inset allows keeps the grasp centre in its middle quarter.
     narrow = _pose(hand, thumb=thumb, inset=0.06).palm_poses(corners)[:, :3, 3]
-    assert float((narrow[1] - narrow[0])[along]) == 0.0
+    assert float((narrow[1] - narrow[0])[along]) == pytest.approx(half[along] / 2)
     assert torch.equal(_pose(hand, thumb=thumb, inset=0.0).palm_poses(corners), _pose(hand, thumb=thumb).palm_poses(corners))
 
 

@@ -140,6 +140,16 @@ def test_an_invocation_records_its_time_as_it_goes(tmp_path):
     assert len(last) == 3 and last[-1]["ended"] and last[-1]["done"] == 2
 
 
+def test_a_problem_first_recorded_under_its_name_gets_its_label_later(tmp_path):
+    # An invocation whose problem could not be built records its name; the next one's label wins,
+    # and a real label is never replaced.
+    update_experiment(tmp_path, {"a": "a", "b": "Problem B"})
+    update_experiment(tmp_path, {"a": "Problem A", "b": "Other B", "c": "Problem C"})
+    problems = json.loads((tmp_path / "experiment.json").read_text())["problems"]
+    assert problems == {"a": "Problem A", "b": "Problem B", "c": "Problem C"}
+    assert list(problems) == ["a", "b", "c"]
+
+
 def _record_sessions(out_dir, first, count):
     for started in range(first, first + count):
         update_experiment(out_dir, {f"problem{first}": "label"}, {"started": float(started), "wall_seconds": 1.0})

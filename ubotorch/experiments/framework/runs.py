@@ -157,7 +157,9 @@ def update_experiment(out_dir: PathLike, problems: Dict[str, str], session: Opti
     with exclusive_lock(out_dir):
         data = read_experiment(out_dir)
         for name, label in problems.items():
-            data["problems"].setdefault(name, label)
+            # A problem that could not be built was recorded under its own name; its label replaces that.
+            if data["problems"].get(name, name) == name:
+                data["problems"][name] = label
         if session is not None:
             sessions: List[Dict[str, Any]] = data["sessions"]
             started = session.get("started")

@@ -77,7 +77,8 @@ def placement_rule_section(folder: Path) -> List[str]:
             f"shaken at its nominal pose and {sweep['trials']} times under sigma_x = {sweep['noise']:g}, on each "
             "object's default placement (chosen per object, for the paper's metric) and on the side-wrap rule's "
             "(`simulators.objects.side_wrap_placement`: the palm on a side facet, the thumb down, the fingers "
-            "across the narrowest side; read off the bounding box alone), each also with the guarded approach "
+            "across the narrowest side, every finger on the facet; read off the bounding box alone), each also "
+            "with the guarded approach "
             "(`, contact`: the open hand moved along the palm normal until it touches the object, "
             "`Placement.approach`). The study above ran on the defaults (`python benchmarks/placement_rule.py`):",
             "", *placement_rule_table(sweep), ""]

@@ -248,7 +248,9 @@ PAGES: Dict[str, StudyPage] = {
         "The hold study (`results/grasp_hold`: BO against UBO on the hold margin, the paper's grasp protocol, "
         "every answer measured and lifted and shaken under the robot's encoder noise) on a placement read off the "
         "bounding box by one rule for every object: the palm on the side facet whose horizontal extent is the "
-        "smallest, the thumb down (`simulators.objects.side_wrap_placement`), and the guarded approach that moves "
+        "smallest, the thumb down, the grasp centre kept half the four fingers' spread inside the facet's edges "
+        "along the thumb's axis so that every finger lands on the object (`simulators.objects.side_wrap_placement`, "
+        "`Placement.inset`), and the guarded approach that moves "
         "the open hand along the palm normal until it touches (`Placement.approach = \"contact\"`); the seeds of "
         f"the default placement's runs; {_PAIRED}. `runs/` holds every run file (the report reads only these); the "
         "loop logs are left out to keep `results/` small, and the same command with the same seeds makes them again.",

@@ -7,7 +7,7 @@ Usage: ``python benchmarks/placement_rule.py [--objects glass,mug,...] [--grid 3
 Per object and placement (``default``: ``simulators.objects.catalog.default_placement``;
 ``side-wrap``: ``simulators.objects.placement_rules.side_wrap_placement``; each also with the
 guarded approach, ``, contact``: ``Placement.approach = "contact"``), the grasps of a
-``grid x grid`` lattice of ``(dx, dy)`` over the facet's middle (0.3 to 0.7 per axis), each lifted
+``grid x grid`` lattice of ``(dx, dy)`` over the middle of the parameter box (0.3 to 0.7 per axis), each lifted
 and shaken at its nominal pose and ``trials`` times under the input noise σₓ (the validation's
 seeded draws, ``ubotorch.experiments.validation.trials.trial_params``), with the default
 protocol. The same lattice and draws for both placements, so the difference is the placement's.

@@ -73,7 +73,7 @@ def placement_rule_section(folder: Path) -> List[str]:
         return []
     side = f"{sweep['grid']} x {sweep['grid']}"
     return ["## Which placement can hold? One rule for every object", "",
-            f"The grasps of a {side} lattice over the middle of the facet (0.3 to 0.7 per axis), each lifted and "
+            f"The grasps of a {side} lattice over the middle of the parameter box (0.3 to 0.7 per axis), each lifted and "
             f"shaken at its nominal pose and {sweep['trials']} times under sigma_x = {sweep['noise']:g}, on each "
             "object's default placement (chosen per object, for the paper's metric) and on the side-wrap rule's "
             "(`simulators.objects.side_wrap_placement`: the palm on a side facet, the thumb down, the fingers "

@@ -76,6 +76,13 @@ def test_cannot_hold_line():
     assert line.startswith("No grasp of this hand can hold the 592 g drill here: the best of the 100 grasps tried")
     assert "0.7 (weight, thumb_proximal)" in line and "not a safe one" in line
     assert cannot_hold_line(record, "drill", {**best, "alpha": 1.5}, 100).startswith("The answer cannot hold")
+    # The trials decide: an answer below 1 that held in most of them is not called unholdable.
+    held = {"success_rate": 1.0, "held": 50, "trials": 50, "ci95": [0.93, 1.0]}
+    line = cannot_hold_line(record, "bottle", best, 100, held)
+    assert "held the 592 g bottle in 50 of 50" in line and "conservative" in line and "No grasp" not in line
+    dropped = {**held, "success_rate": 0.2, "held": 10}
+    assert cannot_hold_line(record, "bottle", best, 100, dropped).startswith("No grasp of this hand can hold")
+    assert cannot_hold_line(record, "bottle", best, 100, {"error": "failed"}).startswith("No grasp")
 
 
 def test_margin_line():

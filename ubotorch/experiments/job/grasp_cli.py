@@ -137,7 +137,8 @@ def main(args: argparse.Namespace) -> int:
 
     optimised = summary["job"]["metric"] == "hold-margin"  # then the best observation has the largest margin tried
     warning = cannot_hold_line(summary.get("hold_margin"), options.label,
-                               summary["best_observed"].get("hold_margin") if optimised else None, summary["evaluations"])
+                               summary["best_observed"].get("hold_margin") if optimised else None, summary["evaluations"],
+                               summary.get("validation"))
     dropped = dropped_line(summary.get("validation"), summary.get("hold_margin"), options.label)
     for line in (warning, dropped):
         if line:

@@ -75,8 +75,11 @@ def margin_line(record: Optional[Dict[str, Any]]) -> str:
 
 
 def cannot_hold_line(record: Optional[Dict[str, Any]], label: str, best_tried: Optional[Dict[str, Any]] = None,
-                     tried: int = 0) -> Optional[str]:
+                     tried: int = 0, validation: Optional[Dict[str, Any]] = None) -> Optional[str]:
     """The one line printed before the tables when the answer's margin is below 1 (else None).
+
+    When the answer's lift-and-shake trials mostly held, the line says so instead: the margin is
+    then a conservative bound (the trials decide, as in ``dropped_line``).
 
     Args:
         record: the answer's ``hold_record``.
@@ -85,10 +88,15 @@ def cannot_hold_line(record: Optional[Dict[str, Any]], label: str, best_tried: O
             observation, the largest margin of every grasp it tried (None otherwise); below 1, the
             line says that no grasp tried can hold the object, rather than only the answer.
         tried: how many grasps the job tried.
+        validation: the job's ``validation`` (``success_rate``, ``held``, ``trials``), or None.
     """
     if not record or "error" in record or record["alpha"] >= 1.0:
         return None
     grams, torque = 1000 * record["mass_kg"], record["joint_torque_Nm"]
+    if validation and "error" not in validation and validation["success_rate"] >= 0.5:
+        return (f"The answer's hold margin, {margin_line(record)}, is below 1 at {torque:g} N m per joint, yet it "
+                f"held the {grams:.0f} g {label} in {validation['held']} of {validation['trials']} noisy lift-and-shake "
+                "trials: here the margin is a conservative bound.")
     if best_tried and "error" not in best_tried and best_tried["alpha"] < 1.0:
         return (f"No grasp of this hand can hold the {grams:.0f} g {label} here: the best of the {tried} grasps tried "
                 f"has a hold margin of {margin_line(best_tried)}, below 1 at {torque:g} N m per joint; the answer "

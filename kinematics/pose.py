@@ -96,8 +96,7 @@ class GraspPose(nn.Module):
         self.register_buffer("v_axis", v_axis)
         self.inset = float(inset)
         half = [float(half_u), float(half_v)]
-        if self.inset:
-            half[thumb % 2] = max(half[thumb % 2] - self.inset, 0.25 * half[thumb % 2])
+        half[thumb % 2] = max(half[thumb % 2] - self.inset, 0.25 * half[thumb % 2])  # inset 0: h exactly
         self.register_buffer("half_ranges", as64(half))
         self.register_buffer("rotation0", rotation)
         grasp_frame = as64(palm_offset)

@@ -355,3 +355,9 @@ class HoldMarginScorer:
         margin = hold_margin(points, normals, jacobians, self.center_of_mass, self.loads, self.settings,
                              load_names=self.load_names, joint_names=self.jacobian.joint_names)
         return GraspQuality(margin.alpha, margin.alpha, 0.0, margin.alpha > 0.0, hold=margin)
+
+    def score(self, result: Any, link_pose: Any) -> GraspQuality:
+        """:meth:`__call__` on a ``GraspResult``'s contacts and joint angles, the base link at ``link_pose``."""
+        contacts = result.contacts
+        return self([c.link for c in contacts], [c.point for c in contacts], [c.normal for c in contacts],
+                    result.joint_angles, link_pose)

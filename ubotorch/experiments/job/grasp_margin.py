@@ -48,8 +48,7 @@ def hold_record(objective, x: List[float]) -> Dict[str, Any]:
     elif result.hold is not None:
         hold = result.hold
     else:
-        hold = scorer([c.link for c in contacts], [c.point for c in contacts], [c.normal for c in contacts],
-                      result.joint_angles, objective.simulator.link_pose(result.hand_pose)).hold
+        hold = scorer.score(result, objective.simulator.link_pose(result.hand_pose)).hold
     record = {"alpha": 0.0, "binding_load": None, "binding_joint": None, "capped": False} if hold is None \
         else hold.to_dict()
     record.pop("status", None)

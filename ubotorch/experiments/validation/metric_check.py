@@ -63,8 +63,7 @@ def score_metrics(simulator, scorer, result) -> Dict[str, float]:
     contacts = result.contacts
     margin = 0.0
     if len(contacts) >= 2 and not result.collided_at_approach:
-        margin = float(scorer([c.link for c in contacts], [c.point for c in contacts], [c.normal for c in contacts],
-                              result.joint_angles, simulator.link_pose(result.hand_pose)).quality)
+        margin = float(scorer.score(result, simulator.link_pose(result.hand_pose)).quality)
     return {"hold_margin": margin, "ferrari_canny": float(result.epsilon), "simox_volume": float(result.volume),
             "force_closure": float(bool(result.force_closure))}
 
